@@ -1,0 +1,21 @@
+"""exo_gym: fault-tolerant control benchmark for a 7-DOF sagittal lower-limb exoskeleton.
+
+Importing the package registers the Gymnasium environments (``ExoFault-v0``).
+"""
+
+from __future__ import annotations
+
+from exo_gym.joints import JOINT_NAMES
+
+__version__ = "0.1.0"
+__all__ = ["JOINT_NAMES", "__version__"]
+
+
+def _register() -> None:
+    import gymnasium as gym
+
+    if "ExoFault-v0" not in gym.registry:
+        gym.register(id="ExoFault-v0", entry_point="exo_gym.env.exo_env:ExoFaultEnv")
+
+
+_register()
