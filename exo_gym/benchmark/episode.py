@@ -1,0 +1,179 @@
+"""One benchmark episode from names: build env and policy, roll out, compute metrics.
+
+This is what every executor runs in its workers, so it takes only picklable arguments
+(names, dicts, ints) and builds everything inside the worker process.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from exo_gym.benchmark.metrics import compute_metrics
+from exo_gym.benchmark.record import EpisodeRecord
+from exo_gym.benchmark.runner import rollout
+from exo_gym.benchmark.spec import SB3_PREFIX, PolicySpec
+
+DEFAULT_ENV_ID = "ExoFault-v0"
+
+TRACE_KEYS: tuple[str, ...] = (
+    "time", "q_true", "q_ref", "torque_command", "torque_delivered", "zmp", "support",
+    "zmp_margin", "cuff_force_n", "fault.torque_added", "fault.active", "diag.fault_torque_hat",
+    "diag.fault_detected",
+)  # fmt: skip
+"""Columns kept in a compact per-episode trace (for figures)."""
+
+
+def make_env(scenario: Any, env_kwargs: Mapping[str, Any] | None = None,
+             env_id: str = DEFAULT_ENV_ID) -> Any:
+    """``gym.make(env_id, scenario=scenario, **env_kwargs)`` with exo_gym registered.
+
+    Parameters
+    ----------
+    scenario : str or Scenario
+        Scenario name, path or object.
+    env_kwargs : mapping, optional
+        Further ``gym.make`` keyword arguments (``duration``...).
+    env_id : str
+        Registered id (``"module:Id"`` imports ``module`` first).
+
+    Returns
+    -------
+    gymnasium.Env
+    """
+    import gymnasium as gym
+
+    import exo_gym  # noqa: F401  (registers ExoFault-v0)
+
+    return gym.make(env_id, scenario=scenario, disable_env_checker=True, **dict(env_kwargs or {}))
+
+
+def make_policy(spec: PolicySpec, env: Any) -> Any:
+    """Build the policy a spec names, for ``env``.
+
+    Parameters
+    ----------
+    spec : PolicySpec
+        ``sb3:path.zip`` loads through ``exo_gym.rl.load_policy(path, env, **params)``;
+        ``module:function`` calls ``function(env, **params)``; any other name goes to
+        ``exo_gym.controllers.make(name, env, **params)``.
+    env : gymnasium.Env
+
+    Returns
+    -------
+    object
+        A policy with ``reset``, ``predict`` and (optionally) ``diagnostics``.
+
+    Raises
+    ------
+    ValueError
+        If the module an SB3 or factory name needs cannot be imported.
+    """
+    name, params = spec.name, dict(spec.params)
+    if name.startswith(SB3_PREFIX):
+        try:
+            rl = importlib.import_module("exo_gym.rl")
+            load = rl.load_policy
+        except (ModuleNotFoundError, AttributeError) as exc:
+            raise ValueError(
+                f"policy {name!r} needs exo_gym.rl.load_policy, which is not available: {exc}"
+            ) from exc
+        return load(name[len(SB3_PREFIX) :], env, **params)
+    if ":" in name:
+        module, _, attr = name.partition(":")
+        try:
+            factory = getattr(importlib.import_module(module), attr)
+        except (ModuleNotFoundError, AttributeError) as exc:
+            raise ValueError(f"policy factory {name!r} cannot be imported: {exc}") from exc
+        return factory(env, **params)
+    from exo_gym import controllers
+
+    return controllers.make(name, env, **params)
+
+
+def compact_trace(record: EpisodeRecord) -> dict[str, np.ndarray]:
+    """The figure columns of a record, floats as float32 (see :data:`TRACE_KEYS`).
+
+    Returns
+    -------
+    dict of str to ndarray
+        Column -> array ``(n_steps, ...)``; ``time`` stays float64.
+    """
+    out: dict[str, np.ndarray] = {}
+    for key in TRACE_KEYS:
+        if key in record.data:
+            arr = record.data[key]
+            out[key] = arr.astype(np.float32) if arr.dtype == np.float64 else arr
+    if "time" in record.data:
+        out["time"] = record.data["time"].astype(np.float64)
+    return out
+
+
+def execute(
+    spec: PolicySpec,
+    scenario: Any,
+    seed: int,
+    env_kwargs: Mapping[str, Any] | None = None,
+    env_id: str = DEFAULT_ENV_ID,
+    trace: bool = False,
+) -> dict[str, Any]:
+    """Run one episode; return metrics, metadata and (optionally) the compact trace.
+
+    Returns
+    -------
+    dict
+        ``metrics`` (name -> float), ``meta`` (``uses_ground_truth``, ``n_steps``,
+        ``dt``, ``fault_onsets``), ``trace`` (dict of arrays, or None).
+    """
+    env = make_env(scenario, env_kwargs, env_id)
+    try:
+        policy = make_policy(spec, env)
+        name = scenario if isinstance(scenario, str) else getattr(scenario, "name", "")
+        record = rollout(policy, env, seed, meta={"policy": spec.name, "label": spec.label,
+                                                  "scenario": str(name)})
+    finally:
+        env.close()
+    meta = {
+        "uses_ground_truth": record.meta["uses_ground_truth"],
+        "n_steps": record.n_steps,
+        "dt": record.meta["dt"],
+        "fault_onsets": [list(o) for o in record.meta["fault_onsets"]],
+    }
+    return {
+        "metrics": compute_metrics(record),
+        "meta": meta,
+        "trace": compact_trace(record) if trace else None,
+    }
+
+
+def run_episode(
+    policy_spec: PolicySpec,
+    scenario: Any,
+    seed: int,
+    env_kwargs: Mapping[str, Any] | None = None,
+    *,
+    env_id: str = DEFAULT_ENV_ID,
+) -> dict[str, float]:
+    """Metrics of one episode built from names.
+
+    Parameters
+    ----------
+    policy_spec : PolicySpec
+        The policy (see :func:`make_policy`).
+    scenario : str or Scenario
+        Passed to ``gym.make(..., scenario=...)``.
+    seed : int
+        Seed of ``env.reset`` and ``policy.reset``.
+    env_kwargs : mapping, optional
+        Further ``gym.make`` keyword arguments.
+    env_id : str, default "ExoFault-v0"
+
+    Returns
+    -------
+    dict of str to float
+        :data:`~exo_gym.benchmark.metrics.METRIC_NAMES` -> value.
+    """
+    return execute(policy_spec, scenario, seed, env_kwargs, env_id)["metrics"]

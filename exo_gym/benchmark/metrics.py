@@ -1,0 +1,307 @@
+"""Episode metrics, computed vectorised from an :class:`EpisodeRecord` after the episode.
+
+Notation: rows ``k = 0..N-1`` at times ``t_k`` (``info["time"]``, s, end of step ``k``),
+control period ``dt`` (s), duration ``T = N dt``; joints ``j`` (7); tracking error
+``e = q_true - q_ref`` (ground truth, converted to degrees); ``t_f`` is the first fault
+onset (``t_fj`` the first onset on joint ``j``); "post" means rows with ``t_k >= t_f``.
+``u`` is ``torque_command``, ``tau`` is ``torque_delivered``, ``dq`` is ``dq_true``.
+
+==========================  ======  ==================================================  =====
+name                        unit    formula                                             best
+==========================  ======  ==================================================  =====
+``rmse_deg``                deg     ``sqrt(mean_{k,j} e^2)``                            lower
+``rmse_post_fault_deg``     deg     same over post rows; NaN without fault              lower
+``max_err_deg``             deg     ``max_{k,j} |e|``                                   lower
+``iae_deg_s``               deg s   ``sum_{k,j} |e| dt``                                lower
+``recovery_time_s``         s       see below; NaN without fault                        lower
+``effort_rms_nm``           N m     ``sqrt(mean_{k,j} u^2)``                            lower
+``energy_j``                J       ``sum_{k,j} |tau dq| dt`` (per-joint positive work) lower
+``chattering_tv_nm_s``      N m/s   ``sum_j sum_k |u_{k+1,j} - u_{k,j}| / T``           lower
+``chattering_hf``           1       power share of ``u - mean(u)`` above 20 Hz          lower
+``interaction_rms_n``       N       ``sqrt(mean_{k,c} F_c^2)`` over the 4 cuffs         lower
+``interaction_peak_n``      N       ``max_{k,c} F_c``                                   lower
+``zmp_margin_min_mm``       mm      ``1000 min_k margin``                               higher
+``zmp_margin_mean_mm``      mm      ``1000 mean_k margin``                              higher
+``zmp_outside_frac``        1       ``mean_k [margin < 0]``                             lower
+``fell``                    0/1     1 if ``info["fell"]`` ever true                     lower
+``time_to_fall_s``          s       first ``t_k`` with ``fell``; NaN if not fallen      higher
+``saturation_frac``         1       ``mean_{k,j} saturated``                            lower
+``fdi_delay_s``             s       first post ``t_k`` with any ``fault_detected``      lower
+                                    minus ``t_f``; NaN without fault, estimator or
+                                    detection (then ``fdi_missed`` = 1)
+``fdi_missed``              0/1     fault present, never flagged after onset            lower
+``fdi_false_alarm``         0/1     any flag before ``t_f`` (anywhere if fault-free)    lower
+``fdi_isolation_correct``   0/1     isolated joint (last ``isolated_joint`` after       higher
+                                    onset, else first flagged) is a faulty joint
+``fault_est_rmse_nm``       N m     ``sqrt(mean (tau_hat - tau_added)^2)`` over         lower
+                                    faulty joints ``j``, rows ``t_k >= t_fj``
+==========================  ======  ==================================================  =====
+
+Recovery: with the error norm ``n_k = ||e_k||_2`` (deg) and the band
+``b = max(RECOVERY_FACTOR * rms_{t_k < t_f}(n), RECOVERY_FLOOR_DEG)`` (the floor alone if
+no row precedes the fault), ``recovery_time_s = t_m + dt - t_f`` where ``m`` is the last
+post row with ``n_m > b`` (0 if none); if the error never settles this is the remaining
+time ``t_end - t_f``. FDI metrics are NaN for a policy without ``diag.fault_detected``
+(no estimator), as is ``fault_est_rmse_nm`` without ``diag.fault_torque_hat``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Final
+
+import numpy as np
+
+from exo_gym.benchmark.record import EpisodeRecord
+from exo_gym.joints import JOINT_INDEX
+
+RECOVERY_FACTOR: Final[float] = 2.0
+"""Recovery band as a multiple of the pre-fault RMS error norm."""
+RECOVERY_FLOOR_DEG: Final[float] = 1.0
+"""Absolute floor of the recovery band (deg of error norm)."""
+HF_CUTOFF_HZ: Final[float] = 20.0
+"""Cut-off above which torque power counts as chattering."""
+
+DIRECTION: Final[dict[str, str]] = {
+    "rmse_deg": "lower",
+    "rmse_post_fault_deg": "lower",
+    "max_err_deg": "lower",
+    "iae_deg_s": "lower",
+    "recovery_time_s": "lower",
+    "effort_rms_nm": "lower",
+    "energy_j": "lower",
+    "chattering_tv_nm_s": "lower",
+    "chattering_hf": "lower",
+    "interaction_rms_n": "lower",
+    "interaction_peak_n": "lower",
+    "zmp_margin_min_mm": "higher",
+    "zmp_margin_mean_mm": "higher",
+    "zmp_outside_frac": "lower",
+    "fell": "lower",
+    "time_to_fall_s": "higher",
+    "saturation_frac": "lower",
+    "fdi_delay_s": "lower",
+    "fdi_missed": "lower",
+    "fdi_false_alarm": "lower",
+    "fdi_isolation_correct": "higher",
+    "fault_est_rmse_nm": "lower",
+}
+"""Metric name -> ``"lower"`` or ``"higher"`` is better."""
+
+METRIC_NAMES: Final[tuple[str, ...]] = tuple(DIRECTION)
+"""Every metric :func:`compute_metrics` returns, in table order."""
+
+NAN = float("nan")
+
+
+def _rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(x)))) if x.size else NAN
+
+
+def _first_onset(onsets: list[Any]) -> float:
+    return min(float(o[1]) for o in onsets) if onsets else NAN
+
+
+def tracking_metrics(
+    err_deg: np.ndarray, t: np.ndarray, dt: float, t_fault: float
+) -> dict[str, float]:
+    """Tracking metrics from the error in degrees.
+
+    Parameters
+    ----------
+    err_deg : ndarray, shape (N, 7)
+        ``q_true - q_ref`` (deg).
+    t : ndarray, shape (N,)
+        Row times (s).
+    dt : float
+        Control period (s).
+    t_fault : float
+        First fault onset (s), NaN for a fault-free episode.
+
+    Returns
+    -------
+    dict
+        ``rmse_deg``, ``rmse_post_fault_deg``, ``max_err_deg``, ``iae_deg_s``,
+        ``recovery_time_s``.
+    """
+    out = {
+        "rmse_deg": _rms(err_deg),
+        "max_err_deg": float(np.max(np.abs(err_deg))) if err_deg.size else NAN,
+        "iae_deg_s": float(np.sum(np.abs(err_deg)) * dt),
+        "rmse_post_fault_deg": NAN,
+        "recovery_time_s": NAN,
+    }
+    if np.isnan(t_fault) or t.size == 0:
+        return out
+    post = t >= t_fault
+    out["rmse_post_fault_deg"] = _rms(err_deg[post])
+    norm = np.linalg.norm(err_deg, axis=1)
+    pre = norm[~post]
+    band = max(RECOVERY_FACTOR * _rms(pre), RECOVERY_FLOOR_DEG) if pre.size else RECOVERY_FLOOR_DEG
+    violating = np.flatnonzero(post & (norm > band))
+    if not post.any():
+        out["recovery_time_s"] = NAN
+    elif violating.size == 0:
+        out["recovery_time_s"] = 0.0
+    else:
+        out["recovery_time_s"] = float(t[violating[-1]] + dt - t_fault)
+    return out
+
+
+def chattering_hf(u: np.ndarray, dt: float, cutoff_hz: float = HF_CUTOFF_HZ) -> float:
+    """Share of the mean-removed torque's spectral power above a cut-off.
+
+    Parameters
+    ----------
+    u : ndarray, shape (N, n_joints)
+        Torque command (N m), sampled every ``dt``.
+    dt : float
+        Sampling period (s).
+    cutoff_hz : float, default 20
+        Cut-off frequency (Hz).
+
+    Returns
+    -------
+    float
+        ``sum_{j, f > cutoff} |U_j(f)|^2 / sum_{j, f > 0} |U_j(f)|^2`` in [0, 1]; 0 for a
+        constant torque; NaN when the Nyquist frequency does not exceed the cut-off.
+    """
+    if 0.5 / dt <= cutoff_hz or u.shape[0] < 2:
+        return NAN
+    spec = np.fft.rfft(u - u.mean(axis=0), axis=0)
+    power = np.square(np.abs(spec)).sum(axis=1)
+    freq = np.fft.rfftfreq(u.shape[0], d=dt)
+    total = float(power[1:].sum())
+    if total <= 1e-300:
+        return 0.0
+    return float(power[freq > cutoff_hz].sum() / total)
+
+
+def fdi_metrics(
+    detected: np.ndarray | None,
+    isolated: np.ndarray | None,
+    t: np.ndarray,
+    onsets: list[Any],
+    joint_names: tuple[str, ...],
+) -> dict[str, float]:
+    """Fault detection and isolation metrics from the estimator's flags.
+
+    Parameters
+    ----------
+    detected : ndarray of bool, shape (N, 7), or None
+        ``diag.fault_detected`` per row; None for a policy without an estimator.
+    isolated : ndarray of str, shape (N,), or None
+        ``diag.isolated_joint`` per row (``""`` when none).
+    t : ndarray, shape (N,)
+        Row times (s).
+    onsets : list of (joint, onset_s, channel, type)
+        The scheduled faults.
+    joint_names : tuple of str
+        Joint order of ``detected``.
+
+    Returns
+    -------
+    dict
+        ``fdi_delay_s``, ``fdi_missed``, ``fdi_false_alarm``, ``fdi_isolation_correct``.
+    """
+    keys = ("fdi_delay_s", "fdi_missed", "fdi_false_alarm", "fdi_isolation_correct")
+    out = dict.fromkeys(keys, NAN)
+    if detected is None:
+        return out
+    any_flag = detected.any(axis=1)
+    t_f = _first_onset(onsets)
+    if np.isnan(t_f):
+        out["fdi_false_alarm"] = float(any_flag.any())
+        return out
+    post = t >= t_f
+    out["fdi_false_alarm"] = float(any_flag[~post].any())
+    hits = np.flatnonzero(post & any_flag)
+    out["fdi_missed"] = float(hits.size == 0)
+    if hits.size:
+        out["fdi_delay_s"] = float(t[hits[0]] - t_f)
+    faulty = {str(o[0]) for o in onsets}
+    name = ""
+    if isolated is not None:
+        named = [s for s in isolated[post] if s]
+        name = str(named[-1]) if named else ""
+    if not name and hits.size:
+        name = joint_names[int(np.flatnonzero(detected[hits[0]])[0])]
+    out["fdi_isolation_correct"] = float(name in faulty)
+    return out
+
+
+def fault_estimate_rmse(
+    hat: np.ndarray | None, added: np.ndarray | None, t: np.ndarray, onsets: list[Any]
+) -> float:
+    """RMS error (N m) of the fault-torque estimate on the faulty joints after their onsets.
+
+    Parameters
+    ----------
+    hat, added : ndarray, shape (N, 7), or None
+        Estimated (``diag.fault_torque_hat``) and true (``fault.torque_added``) torque.
+    t : ndarray, shape (N,)
+        Row times (s).
+    onsets : list of (joint, onset_s, channel, type)
+
+    Returns
+    -------
+    float
+        NaN without estimate, truth or fault.
+    """
+    if hat is None or added is None or not onsets:
+        return NAN
+    mask = np.zeros(hat.shape, dtype=bool)
+    for joint, onset, *_ in onsets:
+        j = JOINT_INDEX[str(joint)]
+        mask[:, j] |= t >= float(onset)
+    return _rms((hat - added)[mask])
+
+
+def compute_metrics(record: EpisodeRecord) -> dict[str, float]:
+    """Every metric of :data:`METRIC_NAMES` for one episode.
+
+    Parameters
+    ----------
+    record : EpisodeRecord
+        Needs the ``info`` columns ``time``, ``q_true``, ``dq_true``, ``q_ref``,
+        ``torque_command``, ``torque_delivered``, ``cuff_force_n``, ``zmp_margin``,
+        ``fell``, ``saturated``; metadata ``dt`` and ``fault_onsets``.
+
+    Returns
+    -------
+    dict of str to float
+        Metric name -> value in the units of the module table (NaN where undefined).
+    """
+    d = record.data
+    dt = float(record.meta["dt"])
+    onsets = list(record.meta.get("fault_onsets", []))
+    joints = tuple(record.meta.get("joint_names", JOINT_INDEX))
+    t = d["time"].astype(float)
+    n = t.size
+    duration = n * dt
+    t_f = _first_onset(onsets)
+    err = np.rad2deg(d["q_true"] - d["q_ref"])
+    out: dict[str, float] = tracking_metrics(err, t, dt, t_f)
+    u = d["torque_command"]
+    out["effort_rms_nm"] = _rms(u)
+    out["energy_j"] = float(np.sum(np.abs(d["torque_delivered"] * d["dq_true"])) * dt)
+    tv = float(np.abs(np.diff(u, axis=0)).sum()) if n > 1 else 0.0
+    out["chattering_tv_nm_s"] = tv / duration if duration > 0 else NAN
+    out["chattering_hf"] = chattering_hf(u, dt)
+    cuff = d["cuff_force_n"]
+    out["interaction_rms_n"] = _rms(cuff)
+    out["interaction_peak_n"] = float(np.max(cuff)) if cuff.size else NAN
+    margin = d["zmp_margin"].astype(float)
+    out["zmp_margin_min_mm"] = 1000.0 * float(margin.min()) if n else NAN
+    out["zmp_margin_mean_mm"] = 1000.0 * float(margin.mean()) if n else NAN
+    out["zmp_outside_frac"] = float(np.mean(margin < 0.0)) if n else NAN
+    fell = np.asarray(d["fell"], dtype=bool)
+    out["fell"] = float(fell.any())
+    out["time_to_fall_s"] = float(t[np.argmax(fell)]) if fell.any() else NAN
+    out["saturation_frac"] = float(np.mean(d["saturated"])) if "saturated" in d else NAN
+    out.update(
+        fdi_metrics(d.get("diag.fault_detected"), d.get("diag.isolated_joint"), t, onsets, joints)
+    )
+    out["fault_est_rmse_nm"] = fault_estimate_rmse(
+        d.get("diag.fault_torque_hat"), d.get("fault.torque_added"), t, onsets
+    )
+    return {k: out[k] for k in METRIC_NAMES}

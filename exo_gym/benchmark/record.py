@@ -1,0 +1,227 @@
+"""Episode records: per-step signals in preallocated numpy columns, plus metadata.
+
+A :class:`Recorder` receives one step at a time (observation, action, ``info`` dict,
+policy diagnostics) and writes each value into a column (one ``ndarray`` per key, shape
+``(capacity, *value_shape)``, grown by doubling), so recording costs a handful of
+``ndarray.__setitem__`` calls per step rather than a dict copy. :meth:`Recorder.finish`
+returns an :class:`EpisodeRecord`, the input of :mod:`exo_gym.benchmark.metrics`.
+
+Column names: ``obs``, ``action``, every ``info`` key (nested ``fault`` entries become
+``fault.active``, ``fault.type``, ``fault.torque_added``, ``fault.sensor_error``) and every
+diagnostics key prefixed ``diag.`` (``diag.fault_torque_hat``...). ``None`` values (a
+detection time not yet set) are stored as NaN for numbers and ``""`` for strings.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from exo_gym.joints import JOINT_NAMES
+
+CUFF_NAMES: tuple[str, ...] = ("thigh_r", "shank_r", "thigh_l", "shank_l")
+"""Order of the four ``cuff_force_n`` entries."""
+
+# Names for the components of small vector columns in the pandas view.
+_COMPONENT_NAMES: dict[str, tuple[str, ...]] = {
+    "support": ("x_min", "x_max"),
+    "com": ("x", "z"),
+    "cuff_force_n": CUFF_NAMES,
+}
+
+
+class _Column:
+    """One growable column; allocated on the first non-``None`` value."""
+
+    __slots__ = ("data", "kind")
+
+    def __init__(self) -> None:
+        self.data: np.ndarray | None = None
+        self.kind = ""  # "num", "bool", "str"
+
+    def allocate(self, value: Any, capacity: int) -> None:
+        # Rows before the first non-None value keep the fill value (NaN, False or "").
+        arr = np.asarray(value)
+        if arr.dtype.kind in "US":
+            self.kind, dtype, fill = "str", object, ""
+        elif arr.dtype.kind == "b":
+            self.kind, dtype, fill = "bool", np.bool_, False
+        elif arr.dtype.kind in "iuf":
+            self.kind, dtype, fill = "num", np.float64, np.nan
+        else:
+            self.kind, dtype, fill = "str", object, ""
+        self.data = np.full((capacity, *arr.shape), fill, dtype=dtype)
+
+    def grow(self, capacity: int) -> None:
+        assert self.data is not None
+        fill: Any = {"str": "", "bool": False, "num": np.nan}[self.kind]
+        new = np.full((capacity, *self.data.shape[1:]), fill, dtype=self.data.dtype)
+        new[: self.data.shape[0]] = self.data
+        self.data = new
+
+
+@dataclass
+class EpisodeRecord:
+    """A recorded episode: signal columns and metadata.
+
+    Attributes
+    ----------
+    data : dict of str to ndarray
+        Column name -> array of shape ``(n_steps, *value_shape)`` (row ``k`` holds the
+        observation the policy saw, its action, the ``info`` of the step that action
+        produced and the diagnostics after the action was chosen).
+    meta : dict
+        ``policy``, ``label``, ``scenario``, ``seed``, ``dt`` (s), ``fault_onsets`` (list of
+        ``(joint, onset_s, channel, type)``), ``joint_names``, ``uses_ground_truth``,
+        ``observation_structure`` (name -> ``(start, stop)``), ``wall_time_s``.
+    """
+
+    data: dict[str, np.ndarray]
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n_steps(self) -> int:
+        """Number of recorded steps."""
+        return int(self.data["action"].shape[0]) if "action" in self.data else 0
+
+    def __contains__(self, key: str) -> bool:
+        return key in self.data
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        return self.data[key]
+
+    def obs_part(self, name: str) -> np.ndarray:
+        """A named part of the recorded observations, shape ``(n_steps, width)``."""
+        start, stop = self.meta["observation_structure"][name]
+        return self.data["obs"][:, start:stop]
+
+    def to_pandas(self) -> Any:
+        """One row per step, one column per scalar component.
+
+        Vector columns are split with readable suffixes (``q_true_knee_r``,
+        ``support_x_min``, ``cuff_force_n_shank_l``, ``obs_q_ref_waist``); metadata goes to
+        ``DataFrame.attrs``.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Shape ``(n_steps, n_components)``.
+        """
+        import pandas as pd
+
+        cols: dict[str, np.ndarray] = {}
+        joints = tuple(self.meta.get("joint_names", JOINT_NAMES))
+        for key, arr in self.data.items():
+            if key == "obs" and "observation_structure" in self.meta:
+                for part, (start, stop) in self.meta["observation_structure"].items():
+                    width = stop - start
+                    names = joints if width == len(joints) else tuple(map(str, range(width)))
+                    for i, n in enumerate(names):
+                        cols[f"obs_{part}_{n}" if width > 1 else f"obs_{part}"] = arr[:, start + i]
+                continue
+            flat = arr.reshape(arr.shape[0], -1)
+            if flat.shape[1] == 1 and arr.ndim == 1:
+                cols[key] = arr
+                continue
+            names = _COMPONENT_NAMES.get(key.removeprefix("diag."), ())
+            if len(names) != flat.shape[1]:
+                names = joints if flat.shape[1] == len(joints) else ()
+            if len(names) != flat.shape[1]:
+                names = tuple(map(str, range(flat.shape[1])))
+            for i, n in enumerate(names):
+                cols[f"{key}_{n}"] = flat[:, i]
+        df = pd.DataFrame(cols)
+        df.attrs.update(self.meta)
+        return df
+
+
+class Recorder:
+    """Collects one episode step by step into preallocated columns.
+
+    Parameters
+    ----------
+    capacity : int
+        Initial number of rows (grown by doubling when exceeded); pass the expected
+        episode length to avoid any reallocation.
+    """
+
+    def __init__(self, capacity: int = 1024) -> None:
+        if capacity < 1:
+            raise ValueError(f"capacity must be >= 1, got {capacity}")
+        self._capacity = int(capacity)
+        self._cols: dict[str, _Column] = {}
+        self._n = 0
+
+    def _put(self, key: str, value: Any) -> None:
+        col = self._cols.get(key)
+        if col is None:
+            col = self._cols[key] = _Column()
+        if col.data is None:
+            if value is None:
+                return
+            col.allocate(value, self._capacity)
+        if value is None:
+            value = {"str": "", "bool": False, "num": np.nan}[col.kind]
+        col.data[self._n] = value  # type: ignore[index]
+
+    def add(
+        self,
+        obs: np.ndarray,
+        action: np.ndarray,
+        info: Mapping[str, Any],
+        diagnostics: Mapping[str, Any] | None = None,
+        reward: float | None = None,
+    ) -> None:
+        """Record one step.
+
+        Parameters
+        ----------
+        obs : ndarray
+            The observation the policy acted on.
+        action : ndarray, shape (7,)
+            The action (N m).
+        info : mapping
+            The env's ``info`` after the step; a nested ``fault`` mapping is flattened.
+        diagnostics : mapping, optional
+            ``policy.diagnostics()``; stored with the prefix ``diag.``.
+        reward : float, optional
+            The step's reward, stored as column ``reward``.
+        """
+        if self._n == self._capacity:
+            self._capacity *= 2
+            for col in self._cols.values():
+                if col.data is not None:
+                    col.grow(self._capacity)
+        put = self._put
+        put("obs", obs)
+        put("action", action)
+        if reward is not None:
+            put("reward", reward)
+        for key, value in info.items():
+            if isinstance(value, Mapping):
+                for sub, v in value.items():
+                    put(f"{key}.{sub}", v)
+            else:
+                put(key, value)
+        if diagnostics:
+            for key, value in diagnostics.items():
+                put(f"diag.{key}", value)
+        self._n += 1
+
+    def finish(self, meta: Mapping[str, Any] | None = None) -> EpisodeRecord:
+        """Trim the columns to the recorded length and return the record.
+
+        Parameters
+        ----------
+        meta : mapping, optional
+            Episode metadata (see :class:`EpisodeRecord`).
+
+        Returns
+        -------
+        EpisodeRecord
+        """
+        data = {k: c.data[: self._n].copy() for k, c in self._cols.items() if c.data is not None}
+        return EpisodeRecord(data=data, meta=dict(meta or {}))

@@ -1,0 +1,259 @@
+"""The result store: one directory, one append-only JSON-lines file, checksummed lines.
+
+Layout of ``DIR``:
+
+* ``episodes.jsonl`` -- one JSON object per finished episode, appended (and fsync'ed) as
+  each finishes: the :class:`EpisodeKey` fields, ``key_id``, ``label``, ``oracle``,
+  ``env_id``, ``env_kwargs``, ``n_steps``, ``dt``, ``fault_onsets``, ``trace``, every
+  metric (NaN written as ``null``), and ``checksum``: the first 16 hex digits of the
+  SHA-256 of the line's canonical JSON without that field. ``pandas.read_json(path,
+  lines=True)`` reads it directly; :func:`load_results` also drops bad lines.
+* ``traces/<key_id>.npz`` -- optional compact traces for figures, written atomically
+  (temporary file + ``os.replace``) *before* their line, so a line implies its trace.
+* ``.lock`` -- an exclusive ``flock`` held by the one writing sweep.
+
+A kill mid-write leaves at most one torn last line; it fails its checksum, is treated as
+not done (so the episode is redone), and the file is rewritten atomically without it
+when the next writer opens the store. Duplicate keys cannot arise from a rerun (done
+keys are skipped); if ever present, the first valid line wins.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import hashlib
+import io
+import json
+import math
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from exo_gym.benchmark.metrics import METRIC_NAMES
+from exo_gym.benchmark.spec import EpisodeKey
+
+RESULTS_FILE = "episodes.jsonl"
+TRACE_DIR = "traces"
+KEY_FIELDS: tuple[str, ...] = (
+    "policy", "param_hash", "scenario", "scenario_hash", "seed", "code_version", "env_hash",
+)  # fmt: skip
+
+
+def _clean(value: Any) -> Any:
+    """JSON-safe: NaN/inf -> None, numpy -> Python, tuples -> lists."""
+    if isinstance(value, Mapping):
+        return {str(k): _clean(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_clean(v) for v in value]
+    if hasattr(value, "tolist"):
+        return _clean(value.tolist())
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _checksum(body: Mapping[str, Any]) -> str:
+    text = json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def encode_line(body: Mapping[str, Any]) -> str:
+    """One store line (with its checksum and the trailing newline) for a record body."""
+    clean = _clean(dict(body))
+    clean.pop("checksum", None)
+    clean["checksum"] = _checksum(clean)
+    return json.dumps(clean, sort_keys=True, separators=(",", ":"), allow_nan=False) + "\n"
+
+
+def decode_line(line: str) -> dict[str, Any] | None:
+    """The record of a store line, or None if it is torn, malformed or fails its checksum."""
+    try:
+        obj = json.loads(line)
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        return None
+    if not isinstance(obj, dict) or "checksum" not in obj or "key_id" not in obj:
+        return None
+    check = obj.pop("checksum")
+    return obj if check == _checksum(obj) else None
+
+
+def read_records(out_dir: str | Path) -> tuple[dict[str, dict[str, Any]], int]:
+    """Valid records of a store and the number of bad lines.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        Store directory.
+
+    Returns
+    -------
+    records : dict of str to dict
+        ``key_id`` -> record (first valid line per key).
+    n_bad : int
+        Torn, corrupt or duplicate lines (and a missing final newline).
+    """
+    path = Path(out_dir) / RESULTS_FILE
+    if not path.is_file():
+        return {}, 0
+    raw = path.read_bytes()
+    records: dict[str, dict[str, Any]] = {}
+    bad = 0 if not raw or raw.endswith(b"\n") else 1
+    for line in raw.decode("utf-8", errors="replace").splitlines():
+        if not line.strip():
+            continue
+        rec = decode_line(line)
+        if rec is None or rec["key_id"] in records:
+            bad += 1
+            continue
+        records[rec["key_id"]] = rec
+    return records, bad
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with tmp.open("wb") as fh:
+        fh.write(data)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+class ResultStore:
+    """Writer of one store directory (context manager; holds the directory lock).
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        Directory (created if missing).
+
+    Raises
+    ------
+    RuntimeError
+        If another process is writing to the same directory.
+    """
+
+    def __init__(self, out_dir: str | Path) -> None:
+        self.dir = Path(out_dir)
+        self.dir.mkdir(parents=True, exist_ok=True)
+        self._lock = (self.dir / ".lock").open("a")
+        try:
+            fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            self._lock.close()
+            raise RuntimeError(f"another sweep is writing to {str(self.dir)!r}") from None
+        self.records, n_bad = read_records(self.dir)
+        self.n_repaired = n_bad
+        if n_bad:
+            text = "".join(encode_line(r) for r in self.records.values())
+            _atomic_write(self.dir / RESULTS_FILE, text.encode())
+        self._fh = (self.dir / RESULTS_FILE).open("a", encoding="utf-8")
+
+    def __enter__(self) -> ResultStore:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Close the file and release the lock."""
+        if not self._fh.closed:
+            self._fh.close()
+        if not self._lock.closed:
+            fcntl.flock(self._lock, fcntl.LOCK_UN)
+            self._lock.close()
+
+    def done(self, key: EpisodeKey) -> bool:
+        """Whether a valid record of ``key`` is stored."""
+        return key.id in self.records
+
+    def write(
+        self,
+        key: EpisodeKey,
+        metrics: Mapping[str, float],
+        extra: Mapping[str, Any] | None = None,
+        trace: Mapping[str, np.ndarray] | None = None,
+    ) -> dict[str, Any]:
+        """Store one finished episode (its trace first, then its line, fsync'ed).
+
+        Parameters
+        ----------
+        key : EpisodeKey
+        metrics : mapping
+            Metric name -> value.
+        extra : mapping, optional
+            Further fields (``label``, ``oracle``, ``n_steps``...).
+        trace : mapping of str to ndarray, optional
+            Compact trace, saved as ``traces/<key_id>.npz``.
+
+        Returns
+        -------
+        dict
+            The stored record.
+        """
+        body: dict[str, Any] = {**key.as_dict(), "key_id": key.id, **dict(extra or {})}
+        body["trace"] = ""
+        if trace is not None:
+            (self.dir / TRACE_DIR).mkdir(exist_ok=True)
+            buf = io.BytesIO()
+            np.savez_compressed(buf, **dict(trace))
+            name = f"{TRACE_DIR}/{key.id}.npz"
+            _atomic_write(self.dir / name, buf.getvalue())
+            body["trace"] = name
+        body.update({m: metrics.get(m, float("nan")) for m in METRIC_NAMES})
+        line = encode_line(body)
+        self._fh.write(line)
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+        record = decode_line(line)
+        assert record is not None
+        self.records[key.id] = record
+        return record
+
+
+def records_frame(records: list[dict[str, Any]]) -> Any:
+    """A DataFrame of store records, in a stable row and column order (see load_results)."""
+    import pandas as pd
+
+    front = ["policy", "label", "scenario", "seed", *METRIC_NAMES]
+    if not records:
+        return pd.DataFrame(columns=[*front, *KEY_FIELDS[1:]])
+    df = pd.DataFrame.from_records(records)
+    for m in METRIC_NAMES:
+        df[m] = pd.to_numeric(df[m], errors="coerce").astype(float)
+    df["seed"] = df["seed"].astype(int)
+    rest = [c for c in df.columns if c not in front]
+    df = df[[c for c in front if c in df.columns] + rest]
+    order = ["label", "scenario", "seed", "key_id"]
+    return df.sort_values(order, kind="stable").reset_index(drop=True)
+
+
+def load_results(out_dir: str | Path) -> Any:
+    """All valid episode records of a store as a DataFrame.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        Store directory.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per episode, sorted by (label, scenario, seed); columns ``policy``,
+        ``label``, ``scenario``, ``seed``, every metric (float, NaN where undefined), then
+        the other key fields and metadata. Torn or corrupt lines are left out.
+    """
+    records, _ = read_records(out_dir)
+    return records_frame(list(records.values()))
+
+
+def load_trace(out_dir: str | Path, record: Mapping[str, Any]) -> dict[str, np.ndarray] | None:
+    """The compact trace of a record (a row of :func:`load_results`), or None."""
+    name = record.get("trace") or ""
+    path = Path(out_dir) / str(name)
+    if not name or not path.is_file():
+        return None
+    with np.load(path, allow_pickle=False) as npz:
+        return {k: npz[k] for k in npz.files}

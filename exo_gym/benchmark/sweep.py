@@ -1,0 +1,265 @@
+"""Sweeps: policies x scenarios x seeds, on local processes or Ray, into a result store.
+
+Each episode is a pure function of its :class:`EpisodeKey` (seeded env and policy, built
+inside the worker), so the numbers do not depend on the executor, the worker count or
+the completion order. The driver process is the only writer: it stores every episode as
+soon as it finishes and skips episodes already stored, so an interrupted sweep resumes
+where it stopped.
+
+Executors: ``"local"`` runs in-process with one worker and otherwise on a
+``ProcessPoolExecutor`` (forkserver start method: workers never inherit the driver's
+state); ``"ray"`` uses a running Ray instance, or connects to ``address``, or starts a
+local one; any ``concurrent.futures.Executor`` instance may be passed as well.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing as mp
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from exo_gym.benchmark.episode import DEFAULT_ENV_ID, execute
+from exo_gym.benchmark.spec import EpisodeKey, PolicySpec, code_version, stable_hash
+from exo_gym.benchmark.store import ResultStore, load_results
+
+EXECUTORS = ("local", "ray")
+
+
+@dataclass(frozen=True)
+class Task:
+    """One episode to run: its key and everything a worker needs to rebuild it."""
+
+    key: EpisodeKey
+    spec: PolicySpec
+    scenario: Any
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    env_id: str = DEFAULT_ENV_ID
+    trace: bool = False
+
+
+def run_task(task: Task) -> tuple[Task, dict[str, Any]]:
+    """Execute a task in whatever process runs it (the executors' work function)."""
+    return task, execute(task.spec, task.scenario, task.key.seed, task.env_kwargs,
+                         task.env_id, task.trace)
+
+
+def scenario_identity(scenario: Any, env_id: str = DEFAULT_ENV_ID) -> tuple[str, str]:
+    """Name and content hash of a scenario.
+
+    Parameters
+    ----------
+    scenario : str or Scenario
+        For ``ExoFault-v0`` a name or path for ``exo_gym.faults.load_scenario`` (or an
+        object with ``name`` and ``hash()``); for the synthetic env one of its names.
+    env_id : str
+
+    Returns
+    -------
+    name, hash : str
+    """
+    if hasattr(scenario, "hash") and hasattr(scenario, "name"):
+        return str(scenario.name), str(scenario.hash())
+    if env_id.endswith("ExoSynthetic-v0"):
+        from exo_gym.benchmark import synthetic
+
+        return str(scenario), synthetic.scenario_hash(str(scenario))
+    if env_id.endswith(DEFAULT_ENV_ID):
+        from exo_gym.faults import load_scenario
+
+        sc = load_scenario(scenario)
+        return str(sc.name), str(sc.hash())
+    return str(scenario), stable_hash(str(scenario))
+
+
+def plan(
+    policies: Sequence[PolicySpec],
+    scenarios: Sequence[Any],
+    seeds: Iterable[int],
+    env_kwargs: Mapping[str, Any] | None = None,
+    env_id: str = DEFAULT_ENV_ID,
+    trace_seeds: Iterable[int] = (),
+) -> list[Task]:
+    """Every task of a sweep, in (policy, scenario, seed) order.
+
+    Parameters
+    ----------
+    policies : sequence of PolicySpec
+    scenarios : sequence of str or Scenario
+    seeds : iterable of int
+        Non-negative.
+    env_kwargs : mapping, optional
+        ``gym.make`` keyword arguments shared by all episodes.
+    env_id : str
+    trace_seeds : iterable of int
+        Seeds whose episodes also store a compact trace.
+
+    Returns
+    -------
+    list of Task
+    """
+    seeds = [int(s) for s in seeds]
+    if not seeds or min(seeds) < 0:
+        raise ValueError(f"seeds must be a non-empty list of non-negative ints, got {seeds}")
+    if len(set(seeds)) != len(seeds):
+        raise ValueError(f"seeds must be distinct, got {seeds}")
+    labels = [p.label for p in policies]
+    if len(set(labels)) != len(labels):
+        raise ValueError(f"policy labels must be distinct, got {labels}")
+    kwargs = dict(env_kwargs or {})
+    env_hash = stable_hash({"env_id": env_id, "env_kwargs": kwargs})
+    version = code_version()
+    traced = set(trace_seeds)
+    idents = [scenario_identity(s, env_id) for s in scenarios]
+    tasks = []
+    for spec in policies:
+        param_hash = spec.param_hash
+        for scenario, (name, sc_hash) in zip(scenarios, idents, strict=True):
+            for seed in seeds:
+                key = EpisodeKey(spec.name, param_hash, name, sc_hash, seed, version, env_hash)
+                tasks.append(Task(key, spec, scenario, kwargs, env_id, seed in traced))
+    return tasks
+
+
+def _record_extra(task: Task, result: Mapping[str, Any]) -> dict[str, Any]:
+    meta = result["meta"]
+    return {
+        "label": task.spec.label,
+        "params": task.spec.params,
+        "oracle": bool(meta["uses_ground_truth"]),
+        "env_id": task.env_id,
+        "env_kwargs": task.env_kwargs,
+        "n_steps": int(meta["n_steps"]),
+        "dt": float(meta["dt"]),
+        "fault_onsets": meta["fault_onsets"],
+    }
+
+
+Outcome = tuple[Task, "dict[str, Any] | Exception"]
+
+
+def _run_safely(task: Task) -> Outcome:
+    try:
+        return run_task(task)
+    except Exception as exc:  # reported by the driver; the sweep goes on
+        return task, exc
+
+
+def _iter_results(tasks: list[Task], executor: Any, workers: int,
+                  address: str | None) -> Iterable[Outcome]:
+    """Yield (task, result or the exception it raised) as episodes finish."""
+    if isinstance(executor, cf.Executor):
+        futures = {executor.submit(run_task, t): t for t in tasks}
+        for fut in cf.as_completed(futures):
+            try:
+                yield fut.result()
+            except Exception as exc:
+                yield futures[fut], exc
+        return
+    if executor == "local" and workers == 1:
+        for t in tasks:
+            yield _run_safely(t)
+        return
+    if executor == "local":
+        ctx = mp.get_context("forkserver")
+        ctx.set_forkserver_preload(["exo_gym.benchmark.episode"])
+        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+            yield from _iter_results(tasks, pool, workers, address)
+        return
+    import ray
+
+    if not ray.is_initialized():
+        # Workers of a local instance import exo_gym from this checkout.
+        root = str(Path(__file__).resolve().parents[2])
+        runtime_env = {"env_vars": {"PYTHONPATH": root}}
+        if address:
+            ray.init(address=address, runtime_env=runtime_env)
+        else:
+            ray.init(num_cpus=workers, include_dashboard=False, runtime_env=runtime_env)
+    remote = ray.remote(num_cpus=1)(_run_safely)
+    pending = [remote.remote(t) for t in tasks]
+    while pending:
+        ready, pending = ray.wait(pending, num_returns=1)
+        yield ray.get(ready[0])
+
+
+def run_sweep(
+    policies: Sequence[PolicySpec],
+    scenarios: Sequence[Any],
+    seeds: Iterable[int],
+    out_dir: str | Path,
+    *,
+    env_kwargs: Mapping[str, Any] | None = None,
+    env_id: str = DEFAULT_ENV_ID,
+    workers: int = 1,
+    executor: str | cf.Executor = "local",
+    address: str | None = None,
+    trace_seeds: Iterable[int] = (),
+    progress: bool = False,
+) -> Any:
+    """Run every missing episode of a sweep and store each as it finishes.
+
+    Parameters
+    ----------
+    policies, scenarios, seeds, env_kwargs, env_id, trace_seeds
+        As :func:`plan`.
+    out_dir : str or Path
+        Store directory (see :mod:`exo_gym.benchmark.store`).
+    workers : int, default 1
+        Parallel workers (>= 1).
+    executor : {"local", "ray"} or concurrent.futures.Executor
+    address : str, optional
+        Address of an existing Ray cluster (``executor="ray"`` only).
+    progress : bool, default False
+        Show a tqdm progress bar.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The sweep's records (stored earlier or now), as :func:`load_results` orders them.
+
+    Raises
+    ------
+    RuntimeError
+        After the sweep, if any episode raised (every other episode is stored).
+    """
+    if not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers must be an int >= 1, got {workers!r}")
+    if not isinstance(executor, cf.Executor) and executor not in EXECUTORS:
+        raise ValueError(f"executor must be one of {EXECUTORS} or an Executor, got {executor!r}")
+    if address is not None and executor != "ray":
+        raise ValueError("address is only used with executor='ray'")
+    tasks = plan(policies, scenarios, seeds, env_kwargs, env_id, trace_seeds)
+    wanted = {t.key.id for t in tasks}
+    with ResultStore(out_dir) as store:
+        todo = [t for t in tasks if not store.done(t.key)]
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=len(tasks), initial=len(tasks) - len(todo), unit="ep",
+                       desc="episodes")
+        errors: list[tuple[Task, Exception]] = []
+        try:
+            for task, result in _iter_results(todo, executor, workers, address) if todo else ():
+                if isinstance(result, Exception):
+                    errors.append((task, result))
+                    continue
+                store.write(task.key, result["metrics"], _record_extra(task, result),
+                            result["trace"])
+                if bar is not None:
+                    bar.update(1)
+        finally:
+            if bar is not None:
+                bar.close()
+    if errors:
+        lines = [f"{t.spec.label} / {t.key.scenario} / seed {t.key.seed}: {e!r}"
+                 for t, e in errors[:10]]
+        raise RuntimeError(
+            f"{len(errors)} of {len(todo)} episodes failed (the others are stored):\n"
+            + "\n".join(lines)
+        ) from errors[0][1]
+    df = load_results(out_dir)
+    return df[df["key_id"].isin(wanted)].reset_index(drop=True) if len(df) else df
