@@ -1,0 +1,37 @@
+# exo_gym: `make run` (quick leaderboard) and `make test` bootstrap .venv themselves.
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed-stamp
+QUICK_OUT ?= scratch/quick
+
+.PHONY: run test test-slow lint leaderboard perf wheel-check clean
+
+$(STAMP): pyproject.toml constraints.txt
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -c constraints.txt torch==2.13.0
+	$(PY) -m pip install -q -c constraints.txt -e ".[dev,rl,cluster]"
+	touch $(STAMP)
+
+run: $(STAMP)
+	MUJOCO_GL=egl $(VENV)/bin/exo-gym leaderboard --suite paper --seeds 2 --duration 4 --out $(QUICK_OUT)
+
+test: $(STAMP)
+	MUJOCO_GL=egl $(PY) -m pytest -q -n 2
+
+test-slow: $(STAMP)
+	MUJOCO_GL=egl $(PY) -m pytest -q -n 2 -m slow
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check exo_gym tests baselines
+	$(VENV)/bin/mypy exo_gym
+
+leaderboard: $(STAMP)
+	MUJOCO_GL=egl $(VENV)/bin/exo-gym leaderboard --suite paper --seeds 10 --out results
+
+perf: $(STAMP)
+	MUJOCO_GL=egl $(VENV)/bin/exo-gym perf --out results
+
+clean:
+	rm -rf build dist *.egg-info scratch

@@ -1,0 +1,200 @@
+"""Typed, validated constructor arguments of ``ExoFault-v0``.
+
+Every tunable of the environment is a field here with its default, unit and allowed
+range; :func:`make_config` rejects unknown keyword arguments and out-of-range values
+with an error that names the argument and what is allowed.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+from exo_gym.model.anthropometry import Subject
+
+GROUNDS = ("pinned",)
+RENDER_MODES = (None, "rgb_array")
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Constructor arguments of :class:`exo_gym.env.exo_env.ExoFaultEnv`.
+
+    Attributes
+    ----------
+    scenario : str or path or Scenario
+        Scenario card name (``envs/scenarios``), path to a YAML card, or object.
+    ground : str
+        ``"pinned"``: the stance foot is the fixed root of the chain.
+    subject : Subject
+        Wearer's mass (kg) and height (m); a mapping ``{mass_kg, height_m}`` is accepted.
+    stride_time : float
+        Gait cycle duration (s), in [0.8, 1.6].
+    duration : float or None
+        Episode length (s), in (0, 600]; None takes the scenario's.
+    control_hz : float
+        Control (``env.step``) rate (Hz), in [50, 5000].
+    physics_hz : float
+        Physics rate (Hz), a whole multiple of ``control_hz``, at most 20000.
+    friction : bool
+        Joint viscous and Coulomb friction in the plant.
+    interaction : bool
+        Wearer's cuff forces act on the exoskeleton.
+    waist_profile : sequence of float or WaistProfile or None
+        Waist reference Fourier coefficients (rad); None for the normative default.
+    terminate_on_fall : bool
+        End the episode when the ZMP stays outside the support for ``fall_tolerance_s``.
+    fall_tolerance_s : float
+        Time (s) the ZMP margin may stay negative before a fall, in [0, 1].
+    render_mode : str or None
+        ``None`` or ``"rgb_array"``.
+    cuff_stiffness_n_m : float
+        Cuff translational stiffness (N/m), in [0, 1e5] (method notes 5: 1-10 kN/m).
+    cuff_damping_n_s_m : float
+        Cuff damping (N s/m), in [0, 1e4].
+    reset_noise_scale : float
+        Uniform joint-angle perturbation (rad) of the initial state, in [0, 0.2].
+    w_tracking, w_zmp, w_effort, w_interaction : float
+        Reward weights (>= 0).
+    torque_limits : sequence of 7 float or None
+        Actuator limits (N m) overriding the defaults of :mod:`exo_gym.joints`.
+    render_width, render_height : int
+        Image size (px) for ``rgb_array``.
+    """
+
+    scenario: Any = "nominal"
+    ground: str = "pinned"
+    subject: Subject = field(default_factory=Subject)
+    stride_time: float = 1.1
+    duration: float | None = None
+    control_hz: float = 1000.0
+    physics_hz: float = 2000.0
+    friction: bool = True
+    interaction: bool = True
+    waist_profile: Any = None
+    terminate_on_fall: bool = True
+    fall_tolerance_s: float = 0.05
+    render_mode: str | None = None
+    cuff_stiffness_n_m: float = 5000.0
+    cuff_damping_n_s_m: float = 50.0
+    reset_noise_scale: float = 0.0
+    w_tracking: float = 1.0
+    w_zmp: float = 0.5
+    w_effort: float = 0.1
+    w_interaction: float = 0.1
+    torque_limits: tuple[float, ...] | None = None
+    render_width: int = 480
+    render_height: int = 360
+
+    @property
+    def dt(self) -> float:
+        """Control period (s)."""
+        return 1.0 / self.control_hz
+
+    @property
+    def n_substeps(self) -> int:
+        """Physics steps per control step."""
+        return round(self.physics_hz / self.control_hz)
+
+
+_RANGES: dict[str, tuple[float, float, bool]] = {
+    # name: (lo, hi, lo_open)
+    "stride_time": (0.8, 1.6, False),
+    "duration": (0.0, 600.0, True),
+    "control_hz": (50.0, 5000.0, False),
+    "physics_hz": (50.0, 20000.0, False),
+    "fall_tolerance_s": (0.0, 1.0, False),
+    "cuff_stiffness_n_m": (0.0, 1e5, False),
+    "cuff_damping_n_s_m": (0.0, 1e4, False),
+    "reset_noise_scale": (0.0, 0.2, False),
+    "w_tracking": (0.0, 1e3, False),
+    "w_zmp": (0.0, 1e3, False),
+    "w_effort": (0.0, 1e3, False),
+    "w_interaction": (0.0, 1e3, False),
+}
+
+
+def _number(name: str, value: Any) -> float:
+    lo, hi, lo_open = _RANGES[name]
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise TypeError(f"{name} must be a number, got {type(value).__name__}")
+    v = float(value)
+    ok = (lo < v if lo_open else lo <= v) and v <= hi and math.isfinite(v)
+    if not ok:
+        left = "(" if lo_open else "["
+        raise ValueError(f"{name} must be in {left}{lo:g}, {hi:g}], got {value!r}")
+    return v
+
+
+def _subject(value: Any) -> Subject:
+    if isinstance(value, Subject):
+        return value
+    if isinstance(value, Mapping):
+        unknown = set(value) - {"mass_kg", "height_m"}
+        if unknown:
+            raise ValueError(f"subject: unknown keys {sorted(unknown)}; allowed: mass_kg, height_m")
+        return Subject(**{k: float(v) for k, v in value.items()})
+    if isinstance(value, Sequence) and len(value) == 2:
+        return Subject(float(value[0]), float(value[1]))
+    raise TypeError("subject must be a Subject, a mapping {mass_kg, height_m} or a pair")
+
+
+def make_config(**kwargs: Any) -> EnvConfig:
+    """Validate keyword arguments into an :class:`EnvConfig`.
+
+    Raises
+    ------
+    TypeError
+        For an unknown argument or a wrong type.
+    ValueError
+        For an out-of-range value; the message names the argument and the range.
+    """
+    names = {f.name for f in fields(EnvConfig)}
+    unknown = sorted(set(kwargs) - names)
+    if unknown:
+        raise TypeError(f"ExoFault-v0 got unknown keyword argument(s) {unknown}; "
+                        f"allowed: {', '.join(sorted(names))}")
+    out: dict[str, Any] = {}
+    for k, v in kwargs.items():
+        if k in _RANGES:
+            if k == "duration" and v is None:
+                out[k] = None
+                continue
+            out[k] = _number(k, v)
+        elif k == "subject":
+            out[k] = _subject(v)
+        elif k in ("friction", "interaction", "terminate_on_fall"):
+            if not isinstance(v, bool):
+                raise TypeError(f"{k} must be a bool, got {type(v).__name__}")
+            out[k] = v
+        elif k == "ground":
+            if v not in GROUNDS:
+                raise ValueError(f"ground must be one of {GROUNDS}, got {v!r}")
+            out[k] = v
+        elif k == "render_mode":
+            if v not in RENDER_MODES:
+                raise ValueError(f"render_mode must be one of {RENDER_MODES}, got {v!r}")
+            out[k] = v
+        elif k == "torque_limits":
+            if v is not None:
+                t = tuple(float(x) for x in v)
+                if len(t) != 7 or not all(0.0 < x <= 1000.0 for x in t):
+                    raise ValueError("torque_limits must be 7 values in (0, 1000] N m")
+                v = t
+            out[k] = v
+        elif k in ("render_width", "render_height"):
+            if not isinstance(v, int) or not 16 <= v <= 4096:
+                raise ValueError(f"{k} must be an int in [16, 4096], got {v!r}")
+            out[k] = v
+        else:
+            out[k] = v
+    cfg = EnvConfig(**out)
+    ratio = cfg.physics_hz / cfg.control_hz
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise ValueError(
+            f"physics_hz / control_hz must be a whole number >= 1 (the control period must be "
+            f"a whole number of physics steps), got {cfg.physics_hz:g} / {cfg.control_hz:g} "
+            f"= {ratio:g}")
+    return cfg

@@ -1,0 +1,324 @@
+"""``ExoFault-v0``: the 7-DOF sagittal exoskeleton walking a normal gait, with faults.
+
+One control step (architecture.md section 1)::
+
+    action (N m) -> clip to the torque limits -> actuator faults + torque noise
+      -> MuJoCo (plant + interaction + disturbance torques) -> true state
+      -> sensor faults + encoder noise -> observation
+      -> info: ground truth (true state, delivered torque, ZMP, margin, cuff forces, ...)
+
+The environment only steps and reports: the physics lives in
+:mod:`exo_gym.env.physics`, the reference in :mod:`exo_gym.gait`, the faults in
+:mod:`exo_gym.faults`, rewards in :mod:`exo_gym.env.rewards`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+
+from exo_gym.env.config import EnvConfig, make_config
+from exo_gym.env.interaction import CuffModel
+from exo_gym.env.physics import PinnedPhysics
+from exo_gym.env.rewards import RewardTerms
+from exo_gym.env.zmp import support_margin
+from exo_gym.faults import FaultEngine, Scenario, load_scenario, sample_uncertainty
+from exo_gym.gait import GaitReference, HumanIntent, WaistProfile
+from exo_gym.joints import JOINT_NAMES, N_JOINTS
+from exo_gym.model.anthropometry import body_model
+from exo_gym.model.builder import JointParams, compile_pair
+from exo_gym.model.chain import NominalDynamics
+
+OBS_LAYOUT: tuple[tuple[str, int], ...] = (
+    ("q", N_JOINTS), ("dq", N_JOINTS), ("q_ref", N_JOINTS), ("dq_ref", N_JOINTS),
+    ("ddq_ref", N_JOINTS), ("phase", 2), ("stance", 1),
+)
+
+
+def _structure() -> dict[str, slice]:
+    out, i = {}, 0
+    for name, n in OBS_LAYOUT:
+        out[name] = slice(i, i + n)
+        i += n
+    return out
+
+
+OBSERVATION_STRUCTURE: dict[str, slice] = _structure()
+OBS_SIZE: int = sum(n for _, n in OBS_LAYOUT)
+
+
+class ExoFaultEnv(gym.Env):
+    """Pinned-stance exoskeleton gait-tracking environment with injected faults.
+
+    Keyword arguments are those of :class:`exo_gym.env.config.EnvConfig` (validated;
+    unknown ones raise). Observation: flat float64 vector, see
+    :attr:`observation_structure`. Action: joint torques (N m), canonical order of
+    :data:`exo_gym.joints.JOINT_NAMES`, bounded by the torque limits.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+
+    def __init__(self, **kwargs: Any) -> None:
+        cfg: EnvConfig = make_config(**kwargs)
+        self.config = cfg
+        self.scenario: Scenario = load_scenario(cfg.scenario)
+        self.render_mode = cfg.render_mode
+        self.dt = cfg.dt
+        self.duration = float(cfg.duration if cfg.duration is not None
+                              else self.scenario.duration)
+        self.n_steps = round(self.duration / self.dt)
+        self.body = body_model(cfg.subject)
+        jp = JointParams()
+        if cfg.torque_limits is not None:
+            kinds = {n.split("_")[0]: v for n, v in zip(JOINT_NAMES, cfg.torque_limits,
+                                                        strict=True)}
+            jp = JointParams(torque_limit_nm=kinds)
+        self._joint_params = jp
+        self.torque_limits = jp.torque_limits()
+        if cfg.torque_limits is not None:
+            self.torque_limits = np.array(cfg.torque_limits, dtype=float)
+        timestep = 1.0 / cfg.physics_hz
+        self._timestep = timestep
+        self.nominal = NominalDynamics(
+            compile_pair(self.body, joints=jp, friction=False, timestep_s=timestep),
+            self.torque_limits)
+        waist = cfg.waist_profile
+        if waist is not None and not isinstance(waist, WaistProfile):
+            waist = WaistProfile(tuple(float(v) for v in waist))
+        self.reference = GaitReference(self.body, stride_time_s=cfg.stride_time, waist=waist)
+        self.fault_engine = FaultEngine(self.scenario, self.dt, self.torque_limits)
+        self._plant_cache: dict[str, mujoco.MjModel] | None = None
+        self.physics = PinnedPhysics(self._plant_models(None), cfg.n_substeps)
+        hs = self.scenario.human
+        k = hs.cuff_stiffness if hs.cuff_stiffness is not None else cfg.cuff_stiffness_n_m
+        b = hs.cuff_damping if hs.cuff_damping is not None else cfg.cuff_damping_n_s_m
+        self.cuffs = CuffModel(self.body.thigh_m, self.body.shank_m, k, b)
+        self.rewards = RewardTerms(cfg.w_tracking, cfg.w_zmp, cfg.w_effort, cfg.w_interaction,
+                                   self.torque_limits)
+        self.observation_structure = dict(OBSERVATION_STRUCTURE)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (OBS_SIZE,), np.float64)
+        self.action_space = gym.spaces.Box(-self.torque_limits, self.torque_limits,
+                                           dtype=np.float64)
+        self._obs = np.zeros(OBS_SIZE)
+        self._renderers: dict[str, mujoco.Renderer] = {}
+        self._k = 0
+        self._q_meas_prev = np.zeros(N_JOINTS)
+        self._neg_margin_s = 0.0
+        self._zero = np.zeros(N_JOINTS)
+        self._intent: HumanIntent | None = None
+        self._fell = False
+
+    # ------------------------------------------------------------ construction
+    def _plant_models(self, perturbation: Any) -> dict[str, mujoco.MjModel]:
+        cfg = self.config
+        if perturbation is None or perturbation.is_identity():
+            if self._plant_cache is None:
+                self._plant_cache = compile_pair(self.body, joints=self._joint_params,
+                                                 friction=cfg.friction,
+                                                 timestep_s=self._timestep)
+            return self._plant_cache
+        body = perturbation.apply(self.body)
+        jp = JointParams(
+            damping_nms=self._joint_params.damping_nms,
+            frictionloss_nm=self._joint_params.frictionloss_nm,
+            armature_kgm2=self._joint_params.armature_kgm2,
+            torque_limit_nm=self._joint_params.torque_limit_nm,
+            friction_scale=tuple(float(v) for v in perturbation.friction_array()),
+        )
+        return compile_pair(body, joints=jp, friction=cfg.friction, timestep_s=self._timestep)
+
+    @property
+    def time(self) -> float:
+        """Elapsed time in the episode (s)."""
+        return self._k * self.dt
+
+    # ------------------------------------------------------------ gym API
+    def reset(self, *, seed: int | None = None,
+              options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start an episode on the reference gait at heel strike of the right foot.
+
+        Parameters
+        ----------
+        seed : int, optional
+            Seeds every random stream of the episode (faults, noise, uncertainty,
+            wearer variability, initial state).
+        options : dict, optional
+            Unused; accepted for the Gymnasium API.
+
+        Returns
+        -------
+        observation : ndarray, shape (38,)
+        info : dict
+        """
+        super().reset(seed=seed)
+        seeds = self.np_random.integers(0, 2**63 - 1, size=4)
+        rng_fault, rng_unc, rng_human, rng_init = (np.random.default_rng(int(s)) for s in seeds)
+        pert = sample_uncertainty(self.scenario.uncertainty, rng_unc)
+        models = self._plant_models(pert)
+        if models["right"] is not self.physics.chains["right"].model:
+            self.physics = PinnedPhysics(models, self.config.n_substeps)
+            self._renderers.clear()
+        self.perturbation = pert
+        self.fault_engine.reset(rng_fault)
+        hs = self.scenario.human
+        self._intent = HumanIntent(self.reference, rng_human, stride_time_cv=hs.stride_time_cv,
+                                   amplitude_cv=hs.amplitude_cv)
+        q0, dq0, _ = self.reference.evaluate(0.0)
+        q0 = q0 + rng_init.uniform(-1.0, 1.0, N_JOINTS) * self.config.reset_noise_scale
+        self.physics.reset(q0, dq0, "right", 0.0)
+        self.cuffs.reset()
+        self._k = 0
+        self._neg_margin_s = 0.0
+        self._fell = False
+        self._last_zmp = dict(ExoFaultEnv._last_zmp)
+        q_meas = self.fault_engine.sensor(0.0, q0)
+        # Seed the encoder difference so the first velocity reading is the true one.
+        self._q_meas_prev = q_meas - dq0 * self.dt
+        self._write_obs(q_meas, 0.0)
+        info = self._info(np.zeros(N_JOINTS), np.zeros(N_JOINTS), np.zeros(N_JOINTS, bool),
+                          switched=False, diverged=False, reward_terms={})
+        return self._obs.copy(), info
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Apply joint torques for one control period.
+
+        Parameters
+        ----------
+        action : array_like, shape (7,)
+            Commanded joint torques (N m); values beyond the limits are clipped (and
+            flagged in ``info["saturated"]``); NaN or inf raises ``ValueError``.
+        """
+        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        if a.shape != (N_JOINTS,):
+            raise ValueError(f"action must have shape (7,) (torques in N m), got {a.shape}")
+        if not np.isfinite(a).all():
+            bad = [JOINT_NAMES[i] for i in np.flatnonzero(~np.isfinite(a))]
+            raise ValueError(f"action is not finite for joint(s) {bad}: {a}")
+        lim = self.torque_limits
+        tau_cmd = np.clip(a, -lim, lim)
+        saturated = tau_cmd != a
+        t = self.time
+        ph = self.physics
+        q, dq = ph.q(), ph.dq()
+        tau_del = self.fault_engine.actuator(t, tau_cmd, q, dq)
+        extra = self.fault_engine.disturbance(t)
+        if self.config.interaction:
+            assert self._intent is not None
+            q_h, dq_h, _ = self._intent.evaluate(t)
+            extra = extra + self.cuffs.compute(q, dq, q_h, dq_h)
+        ok = ph.step(tau_del, extra)
+        self._k += 1
+        t_new = self.time
+        switched = False
+        if ok:
+            zmp_mb, zmp_cop = ph.zmp()
+            ok = bool(np.isfinite(zmp_mb))
+        if not ok:
+            info = self._info(tau_cmd, tau_del, saturated, switched=False, diverged=True,
+                              reward_terms={})
+            info.update(self._last_zmp)
+            return self._obs.copy(), 0.0, True, False, info
+        self._last_zmp = self._zmp_info(zmp_mb, zmp_cop, t)
+        if self.reference.stance(t_new) != ph.stance:
+            ph.switch_stance()
+            switched = True
+        q_true = ph.q()
+        q_meas = self.fault_engine.sensor(t_new, q_true)
+        self._write_obs(q_meas, t_new)
+        margin = self._last_zmp["zmp_margin"]
+        self._neg_margin_s = self._neg_margin_s + self.dt if margin < 0.0 else 0.0
+        if self._neg_margin_s > self.config.fall_tolerance_s:
+            self._fell = True
+        terms = self.rewards.compute(q_true - self._obs[OBSERVATION_STRUCTURE["q_ref"]],
+                                     margin, tau_cmd, self.cuffs.force_n)
+        reward = float(sum(terms.values()))
+        terminated = bool(self._fell and self.config.terminate_on_fall)
+        truncated = bool(self._k >= self.n_steps and not terminated)
+        info = self._info(tau_cmd, tau_del, saturated, switched=switched, diverged=False,
+                          reward_terms=terms)
+        return self._obs.copy(), reward, terminated, truncated, info
+
+    # ------------------------------------------------------------ helpers
+    def _write_obs(self, q_meas: np.ndarray, t: float) -> None:
+        o, s = self._obs, OBSERVATION_STRUCTURE
+        q_ref, dq_ref, ddq_ref = self.reference.evaluate(t)
+        o[s["q"]] = q_meas
+        o[s["dq"]] = (q_meas - self._q_meas_prev) / self.dt
+        self._q_meas_prev = q_meas
+        o[s["q_ref"]] = q_ref
+        o[s["dq_ref"]] = dq_ref
+        o[s["ddq_ref"]] = ddq_ref
+        phase = self.reference.phase(t)
+        o[s["phase"]] = (np.sin(2 * np.pi * phase), np.cos(2 * np.pi * phase))
+        o[s["stance"]] = 1.0 if self.physics.stance == "right" else 0.0
+
+    def _zmp_info(self, zmp_mb: float, zmp_cop: float, t: float) -> dict[str, Any]:
+        double = self.reference.double_support(t)
+        support = self.physics.support(double)
+        return {"zmp": zmp_mb, "zmp_cop": zmp_cop, "support": support,
+                "zmp_margin": support_margin(zmp_mb, support), "double_support": double}
+
+    _last_zmp: dict[str, Any] = {"zmp": np.nan, "zmp_cop": np.nan, "support": (np.nan, np.nan),
+                                 "zmp_margin": np.nan, "double_support": True}
+
+    def _info(self, tau_cmd: np.ndarray, tau_del: np.ndarray, saturated: np.ndarray, *,
+              switched: bool, diverged: bool, reward_terms: dict[str, float]) -> dict[str, Any]:
+        ph = self.physics
+        s = OBSERVATION_STRUCTURE
+        info: dict[str, Any] = {
+            "time": self.time,
+            "phase": self.reference.phase(self.time),
+            "q_true": ph.q(),
+            "dq_true": ph.dq(),
+            "q_ref": self._obs[s["q_ref"]].copy(),
+            "dq_ref": self._obs[s["dq_ref"]].copy(),
+            "torque_command": tau_cmd.copy(),
+            "torque_delivered": np.asarray(tau_del, dtype=float).copy(),
+            "saturated": saturated,
+            "com": ph.com(),
+            "cuff_force_n": self.cuffs.force_n.copy(),
+            "stance": ph.stance,
+            "stance_switched": switched,
+            "landing": ph.landing.copy() if switched else np.full(3, np.nan),
+            "swing_clearance_m": ph.swing_clearance(),
+            "fell": self._fell,
+            "diverged": diverged,
+            "fault": self.fault_engine.info(),
+        }
+        info.update(self._last_zmp)
+        for k, v in reward_terms.items():
+            info[f"reward_{k}"] = v
+        if not reward_terms:
+            for k in self.rewards.names:
+                info[f"reward_{k}"] = 0.0
+        return info
+
+    # ------------------------------------------------------------ rendering
+    def render(self) -> np.ndarray | None:
+        """RGB image (H, W, 3) uint8 from a side camera following the pelvis."""
+        if self.render_mode != "rgb_array":
+            return None
+        st = self.physics.stance
+        r = self._renderers.get(st)
+        if r is None:
+            r = mujoco.Renderer(self.physics.model, self.config.render_height,
+                                self.config.render_width)
+            self._renderers[st] = r
+        cam = mujoco.MjvCamera()
+        cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+        pelvis = self.physics.data.xpos[self.physics.chain.body_id["pelvis"]]
+        cam.lookat[:] = (pelvis[0], 0.0, 0.8)
+        cam.distance = 3.0
+        cam.azimuth = 90.0
+        cam.elevation = -5.0
+        r.update_scene(self.physics.data, camera=cam)
+        return r.render().copy()
+
+    def close(self) -> None:
+        """Release renderers."""
+        for r in self._renderers.values():
+            r.close()
+        self._renderers.clear()

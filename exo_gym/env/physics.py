@@ -1,0 +1,170 @@
+"""Pinned-stance plant: two MuJoCo models (one rooted at each foot) and the switch.
+
+Only this module steps MuJoCo. It reads named quantities (joint state, ZMP, support,
+foot clearance); the environment decides what they mean.
+
+Stance switch (heel strike of the reference, at 0 % and 50 % of the stride): the new
+stance foot is placed flat on the ground with its ankle where it is, and becomes the
+root of the other model. Joint positions and joint velocities are carried over
+unchanged. Physically this is an impulsive impact that stops the landing foot while
+preserving relative joint rates; the landing foot's speed, height and pitch just before
+the switch are reported so the size of that idealisation is visible (with the
+reference gait tracked well they are small, see ``GaitReference.report()``).
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from exo_gym.env import zmp as zmp_mod
+from exo_gym.joints import N_JOINTS, Side, other_side
+from exo_gym.model.chain import Chain
+
+
+class PinnedPhysics:
+    """The plant: stepping, stance switching and named readers.
+
+    Parameters
+    ----------
+    models : dict
+        ``{"right": MjModel, "left": MjModel}`` of the (possibly perturbed) plant.
+    n_substeps : int
+        Physics steps per control step.
+    """
+
+    def __init__(self, models: dict[str, mujoco.MjModel], n_substeps: int) -> None:
+        self.chains: dict[str, Chain] = {s: Chain(m, s) for s, m in models.items()}  # type: ignore[arg-type]
+        self.datas = {s: mujoco.MjData(m) for s, m in models.items()}
+        self.n_substeps = int(n_substeps)
+        self.stance: Side = "right"
+        self._sites: dict[str, dict[str, int]] = {
+            s: {k: c.site_id[k] for k in ("heel_r", "toe_r", "heel_l", "toe_l")}
+            for s, c in self.chains.items()
+        }
+        self._warn_badqacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
+        self.landing = np.full(3, np.nan)
+
+    @property
+    def chain(self) -> Chain:
+        """Chain of the current stance model."""
+        return self.chains[self.stance]
+
+    @property
+    def data(self) -> mujoco.MjData:
+        """MjData of the current stance model."""
+        return self.datas[self.stance]
+
+    @property
+    def model(self) -> mujoco.MjModel:
+        """MjModel of the current stance model."""
+        return self.chains[self.stance].model
+
+    def reset(self, q: np.ndarray, dq: np.ndarray, stance: Side = "right",
+              stance_x: float = 0.0) -> None:
+        """Set the state with the ``stance`` foot's ankle projection at ``stance_x`` (m)."""
+        self.stance = stance
+        for s, d in self.datas.items():
+            mujoco.mj_resetData(self.chains[s].model, d)
+        self.chain.set_root_x(stance_x)
+        self.chain.set_state(self.data, q, dq)
+        mujoco.mj_forward(self.model, self.data)
+        mujoco.mj_rnePostConstraint(self.model, self.data)
+        self.landing[:] = np.nan
+
+    def q(self) -> np.ndarray:
+        """True joint positions (rad), shape (7,), a copy."""
+        return self.chain.get_q(self.data)
+
+    def dq(self) -> np.ndarray:
+        """True joint velocities (rad/s), shape (7,), a copy."""
+        return self.chain.get_dq(self.data)
+
+    def step(self, torque: np.ndarray, qfrc_extra: np.ndarray) -> bool:
+        """Advance one control period.
+
+        Parameters
+        ----------
+        torque : ndarray, shape (7,)
+            Actuator torques (N m), canonical order (actuators are in that order).
+        qfrc_extra : ndarray, shape (7,)
+            Further joint torques (N m): interaction and disturbance.
+
+        Returns
+        -------
+        bool
+            False if the simulation diverged (non-finite state or MuJoCo's bad-qacc
+            reset); the state is then left as MuJoCo left it.
+        """
+        m, d, c = self.model, self.data, self.chain
+        d.ctrl[:] = torque
+        d.qfrc_applied[c.dadr] = qfrc_extra
+        warn0 = d.warning[self._warn_badqacc].number
+        for _ in range(self.n_substeps):
+            mujoco.mj_step(m, d)
+        # After mj_step, kinematics, qacc and velocities belong to the start of the last
+        # substep, a consistent set for the ZMP and the reaction wrench.
+        mujoco.mj_rnePostConstraint(m, d)
+        if d.warning[self._warn_badqacc].number != warn0:
+            return False
+        return bool(np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()
+                    and np.abs(d.qvel).max() < 1e3)
+
+    def switch_stance(self) -> None:
+        """Pass stance to the other foot, pinned flat where its ankle is."""
+        old_c, old_d = self.chain, self.data
+        new: Side = other_side(self.stance)
+        q, dq = old_c.get_q(old_d), old_c.get_dq(old_d)
+        foot = old_c.body_id["foot_r" if new == "right" else "foot_l"]
+        mujoco.mj_kinematics(old_c.model, old_d)
+        ankle = old_d.xpos[foot].copy()
+        xmat = old_d.xmat[foot].reshape(3, 3)
+        pitch = float(np.arctan2(xmat[0, 2], xmat[0, 0]))
+        sole = old_d.site_xpos[old_c.site_id["sole_r" if new == "right" else "sole_l"]]
+        vel = np.zeros(6)
+        mujoco.mj_comVel(old_c.model, old_d)
+        mujoco.mj_objectVelocity(old_c.model, old_d, mujoco.mjtObj.mjOBJ_BODY, foot, vel, 0)
+        self.landing[:] = (float(sole[2]), pitch, float(np.linalg.norm(vel[3:])))
+        self.stance = new
+        c, d = self.chain, self.data
+        c.set_root_x(float(ankle[0]))
+        mujoco.mj_resetData(c.model, d)
+        c.set_state(d, q, dq)
+        d.time = old_d.time
+        mujoco.mj_forward(c.model, d)
+        mujoco.mj_rnePostConstraint(c.model, d)
+
+    # ----------------------------------------------------------------- readers
+    def zmp(self) -> tuple[float, float]:
+        """ZMP x (m): multi-body formula and stance-foot centre of pressure."""
+        return zmp_mod.zmp_multibody(self.chain, self.data), zmp_mod.zmp_cop(self.chain,
+                                                                              self.data)[0]
+
+    def com(self) -> np.ndarray:
+        """Whole-body CoM (x, z) in m."""
+        c = self.data.subtree_com[self.chain.root_body]
+        return np.array([c[0], c[2]])
+
+    def feet_x(self) -> dict[str, float]:
+        """Heel and toe x (m) of both feet."""
+        s, xp = self._sites[self.stance], self.data.site_xpos
+        return {k: float(xp[i, 0]) for k, i in s.items()}
+
+    def swing_clearance(self) -> float:
+        """Lowest height (m) of the swing foot's heel and toe above the ground."""
+        sw = "l" if self.stance == "right" else "r"
+        s, xp = self._sites[self.stance], self.data.site_xpos
+        return float(min(xp[s[f"heel_{sw}"], 2], xp[s[f"toe_{sw}"], 2]))
+
+    def support(self, double: bool) -> tuple[float, float]:
+        """Support interval (x_min, x_max) in m: stance foot, or both feet if ``double``."""
+        s, xp = self._sites[self.stance], self.data.site_xpos
+        st = "r" if self.stance == "right" else "l"
+        if not double:
+            return float(xp[s[f"heel_{st}"], 0]), float(xp[s[f"toe_{st}"], 0])
+        xs = xp[[s["heel_r"], s["toe_r"], s["heel_l"], s["toe_l"]], 0]
+        return float(xs.min()), float(xs.max())
+
+    def zeros(self) -> np.ndarray:
+        """A zero joint vector (helper for callers)."""
+        return np.zeros(N_JOINTS)

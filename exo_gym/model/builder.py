@@ -1,0 +1,320 @@
+"""Build the pinned-stance MuJoCo model of wearer plus exoskeleton with ``MjSpec``.
+
+The stance foot is held flat on the ground by making it the root body of the tree: a
+body without joints is welded to its parent, so a chain rooted at the stance foot is
+exact fixed-base dynamics (no soft weld constraint). Two models exist, one rooted at
+each foot; the environment switches between them at each heel strike.
+
+Tree rooted at the right foot (the left-rooted one mirrors it)::
+
+    world
+    └─ foot_r     (frame at the sole point below the ankle; no joint)
+       └─ shank_r   joint ankle_r (reversed)
+          └─ thigh_r  joint knee_r (reversed)
+             └─ pelvis  joint hip_r (reversed)
+                ├─ trunk    joint waist
+                └─ thigh_l  joint hip_l
+                   └─ shank_l  joint knee_l
+                      └─ foot_l   joint ankle_l
+
+A reversed joint (parent distal) uses the opposite hinge axis, so every ``qpos`` is the
+clinical, flexion-positive angle of :mod:`exo_gym.joints` in either model. Geoms are
+for drawing only: collisions are off (``contype = conaffinity = 0``) so no contact
+force exists that the nominal model does not know. Mass and inertia come from
+:mod:`exo_gym.model.anthropometry`, never from geoms.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from exo_gym.joints import AXIS_SIGN, JOINT_NAMES, KIND, RANGE_DEG, TORQUE_LIMIT_NM, Side
+from exo_gym.model.anthropometry import BodyModel
+
+CUFF_FRACTION: dict[str, float] = {"thigh": 0.5, "shank": 0.5}
+"""Cuff position along its segment from the proximal joint (fraction, *assumed*)."""
+
+
+@dataclass(frozen=True)
+class JointParams:
+    """Joint friction, armature and torque limits, per joint kind.
+
+    Parameters
+    ----------
+    damping_nms : dict
+        Viscous friction (N m s/rad) per kind (``waist``, ``hip``, ``knee``, ``ankle``).
+    frictionloss_nm : dict
+        Coulomb friction (N m) per kind.
+    armature_kgm2 : dict
+        Reflected rotor inertia (kg m^2) per kind; part of the nominal model.
+    torque_limit_nm : dict
+        Actuator saturation (N m) per kind.
+    friction_scale : tuple of float, optional
+        Per-joint multipliers of damping and Coulomb friction (canonical order), used
+        by plant uncertainty.
+    """
+
+    damping_nms: dict[str, float] = field(
+        default_factory=lambda: {"waist": 0.5, "hip": 0.5, "knee": 0.5, "ankle": 0.5})
+    frictionloss_nm: dict[str, float] = field(
+        default_factory=lambda: {"waist": 0.5, "hip": 1.0, "knee": 1.0, "ankle": 1.0})
+    armature_kgm2: dict[str, float] = field(
+        default_factory=lambda: {"waist": 0.05, "hip": 0.05, "knee": 0.05, "ankle": 0.05})
+    torque_limit_nm: dict[str, float] = field(default_factory=lambda: dict(TORQUE_LIMIT_NM))
+    friction_scale: tuple[float, ...] = (1.0,) * 7
+
+    def torque_limits(self) -> np.ndarray:
+        """Torque limits (N m), shape (7,), canonical order."""
+        return np.array([self.torque_limit_nm[KIND[n]] for n in JOINT_NAMES], dtype=float)
+
+
+def _axis(kind: str, reversed_: bool) -> list[float]:
+    sign = AXIS_SIGN[kind] * (-1.0 if reversed_ else 1.0)
+    return [0.0, sign, 0.0]
+
+
+def _set_inertial(body: mujoco.MjsBody, mass: float, ipos: np.ndarray, inertia: float) -> None:
+    body.mass = float(mass)
+    body.ipos = [float(v) for v in ipos]
+    # Only rotation about y exists in this model; x and z values keep the tensor valid.
+    body.inertia = [float(inertia), float(inertia), 0.5 * float(inertia)]
+    body.explicitinertial = True
+
+
+def _capsule(body: mujoco.MjsBody, a: np.ndarray, b: np.ndarray, radius: float,
+             rgba: list[float]) -> None:
+    g = body.add_geom()
+    g.type = mujoco.mjtGeom.mjGEOM_CAPSULE
+    g.fromto = [float(v) for v in (*a, *b)]
+    g.size = [radius, 0.0, 0.0]
+    g.contype = 0
+    g.conaffinity = 0
+    g.rgba = rgba
+
+
+def _foot_geoms(foot: mujoco.MjsBody, body: BodyModel, side: str, sole_z: float) -> None:
+    """Box sole plus heel/toe sites; ``sole_z`` is the sole height in the body frame."""
+    length = body.heel_m + body.toe_m
+    g = foot.add_geom()
+    g.name = f"sole_{side}"
+    g.type = mujoco.mjtGeom.mjGEOM_BOX
+    g.size = [0.5 * length, 0.5 * body.foot_width_m, 0.01]
+    g.pos = [0.5 * (body.toe_m - body.heel_m), 0.0, sole_z + 0.01]
+    g.contype = 0
+    g.conaffinity = 0
+    g.rgba = [0.2, 0.2, 0.25, 1.0]
+    for name, x in (("heel", -body.heel_m), ("toe", body.toe_m)):
+        s = foot.add_site()
+        s.name = f"{name}_{side}"
+        s.pos = [x, 0.0, sole_z]
+        s.size = [0.01, 0.01, 0.01]
+    s = foot.add_site()
+    s.name = f"sole_{side}"
+    s.pos = [0.0, 0.0, sole_z]
+    s.size = [0.01, 0.01, 0.01]
+    _capsule(foot, np.array([0.0, 0.0, sole_z + body.ankle_height_m]),
+             np.array([0.0, 0.0, sole_z + 0.02]), 0.02, [0.4, 0.4, 0.45, 1.0])
+
+
+def _add_joint(b: mujoco.MjsBody, name: str, reversed_: bool, jp: JointParams,
+               friction: bool) -> None:
+    kind = KIND[name]
+    j = b.add_joint()
+    j.name = name
+    j.type = mujoco.mjtJoint.mjJNT_HINGE
+    j.axis = _axis(kind, reversed_)
+    lo, hi = RANGE_DEG[kind]
+    j.limited = mujoco.mjtLimited.mjLIMITED_TRUE
+    j.range = [np.deg2rad(lo), np.deg2rad(hi)]
+    j.armature = jp.armature_kgm2[kind]
+    if friction:
+        scale = jp.friction_scale[JOINT_NAMES.index(name)]
+        j.damping = jp.damping_nms[kind] * scale
+        j.frictionloss = jp.frictionloss_nm[kind] * scale
+
+
+def build_spec(body: BodyModel, stance: Side, *, joints: JointParams | None = None,
+               friction: bool = True, timestep_s: float = 0.0005) -> mujoco.MjSpec:
+    """Build the MjSpec of the chain rooted at the ``stance`` foot.
+
+    Parameters
+    ----------
+    body : BodyModel
+        Segment masses, lengths and inertias.
+    stance : {"right", "left"}
+        Foot welded to the world (root of the tree).
+    joints : JointParams, optional
+        Friction, armature and torque limits.
+    friction : bool
+        Include joint viscous and Coulomb friction.
+    timestep_s : float
+        Physics step (s).
+
+    Returns
+    -------
+    mujoco.MjSpec
+        The uncompiled model; the root foot's frame sits at the origin (sole point below
+        the ankle), the standing posture has every joint at zero.
+    """
+    jp = joints or JointParams()
+    st = "r" if stance == "right" else "l"
+    sw = "l" if st == "r" else "r"
+    seg = body.segments
+    spec = mujoco.MjSpec()
+    spec.modelname = f"exo_pinned_{stance}"
+    spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
+    spec.compiler.autolimits = True
+    spec.compiler.degree = False
+    spec.option.timestep = timestep_s
+    spec.option.gravity = [0.0, 0.0, -9.81]
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
+    # No contacts exist in the pinned model.
+    spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+
+    floor = spec.worldbody.add_geom()
+    floor.name = "floor"
+    floor.type = mujoco.mjtGeom.mjGEOM_PLANE
+    floor.size = [50.0, 2.0, 0.1]
+    floor.pos = [0.0, 0.0, 0.0]
+    floor.contype = 0
+    floor.conaffinity = 0
+    floor.rgba = [0.85, 0.85, 0.8, 1.0]
+    light = spec.worldbody.add_light()
+    light.pos = [0.0, -3.0, 4.0]
+    light.dir = [0.0, 0.6, -0.8]
+
+    ha, Lsh, Lth = body.ankle_height_m, body.shank_m, body.thigh_m
+    col = {"r": [0.85, 0.35, 0.25, 1.0], "l": [0.25, 0.45, 0.85, 1.0]}
+
+    # Stance leg, reversed: foot (root) -> shank -> thigh -> pelvis.
+    foot = spec.worldbody.add_body()
+    foot.name = f"foot_{st}"
+    f = seg[f"foot_{st}"]
+    _set_inertial(foot, f.mass_kg, np.array([f.com_from_proximal_m, 0.0, 0.5 * ha]),
+                  f.inertia_kgm2)
+    _foot_geoms(foot, body, st, 0.0)
+
+    shank = foot.add_body()
+    shank.name = f"shank_{st}"
+    shank.pos = [0.0, 0.0, ha]
+    s = seg[f"shank_{st}"]
+    _add_joint(shank, f"ankle_{st}", True, jp, friction)
+    _set_inertial(shank, s.mass_kg, np.array([0.0, 0.0, Lsh - s.com_from_proximal_m]),
+                  s.inertia_kgm2)
+    _capsule(shank, np.zeros(3), np.array([0.0, 0.0, Lsh]), 0.045, col[st])
+    _cuff_site(shank, "shank", st, np.array([0.0, 0.0, Lsh * (1 - CUFF_FRACTION["shank"])]))
+
+    thigh = shank.add_body()
+    thigh.name = f"thigh_{st}"
+    thigh.pos = [0.0, 0.0, Lsh]
+    t = seg[f"thigh_{st}"]
+    _add_joint(thigh, f"knee_{st}", True, jp, friction)
+    _set_inertial(thigh, t.mass_kg, np.array([0.0, 0.0, Lth - t.com_from_proximal_m]),
+                  t.inertia_kgm2)
+    _capsule(thigh, np.zeros(3), np.array([0.0, 0.0, Lth]), 0.06, col[st])
+    _cuff_site(thigh, "thigh", st, np.array([0.0, 0.0, Lth * (1 - CUFF_FRACTION["thigh"])]))
+
+    pelvis = thigh.add_body()
+    pelvis.name = "pelvis"
+    pelvis.pos = [0.0, 0.0, Lth]
+    p = seg["pelvis"]
+    _add_joint(pelvis, f"hip_{st}", True, jp, friction)
+    _set_inertial(pelvis, p.mass_kg, np.array([0.0, 0.0, p.com_from_proximal_m]),
+                  p.inertia_kgm2)
+    _capsule(pelvis, np.zeros(3), np.array([0.0, 0.0, body.waist_above_hip_m]), 0.08,
+             [0.5, 0.5, 0.55, 1.0])
+    s_hip = pelvis.add_site()
+    s_hip.name = "hip"
+    s_hip.size = [0.01, 0.01, 0.01]
+
+    trunk = pelvis.add_body()
+    trunk.name = "trunk"
+    trunk.pos = [0.0, 0.0, body.waist_above_hip_m]
+    tr = seg["trunk"]
+    _add_joint(trunk, "waist", False, jp, friction)
+    _set_inertial(trunk, tr.mass_kg, np.array([0.0, 0.0, tr.com_from_proximal_m]),
+                  tr.inertia_kgm2)
+    _capsule(trunk, np.zeros(3), np.array([0.0, 0.0, tr.length_m]), 0.11,
+             [0.55, 0.6, 0.55, 1.0])
+    head = trunk.add_geom()
+    head.type = mujoco.mjtGeom.mjGEOM_SPHERE
+    head.size = [0.1, 0.0, 0.0]
+    head.pos = [0.0, 0.0, tr.length_m + 0.14]
+    head.contype = 0
+    head.conaffinity = 0
+    head.rgba = [0.8, 0.7, 0.6, 1.0]
+
+    # Swing leg, proximal to distal: pelvis -> thigh -> shank -> foot.
+    thigh_o = pelvis.add_body()
+    thigh_o.name = f"thigh_{sw}"
+    t = seg[f"thigh_{sw}"]
+    _add_joint(thigh_o, f"hip_{sw}", False, jp, friction)
+    _set_inertial(thigh_o, t.mass_kg, np.array([0.0, 0.0, -t.com_from_proximal_m]),
+                  t.inertia_kgm2)
+    _capsule(thigh_o, np.zeros(3), np.array([0.0, 0.0, -Lth]), 0.06, col[sw])
+    _cuff_site(thigh_o, "thigh", sw, np.array([0.0, 0.0, -Lth * CUFF_FRACTION["thigh"]]))
+
+    shank_o = thigh_o.add_body()
+    shank_o.name = f"shank_{sw}"
+    shank_o.pos = [0.0, 0.0, -Lth]
+    s = seg[f"shank_{sw}"]
+    _add_joint(shank_o, f"knee_{sw}", False, jp, friction)
+    _set_inertial(shank_o, s.mass_kg, np.array([0.0, 0.0, -s.com_from_proximal_m]),
+                  s.inertia_kgm2)
+    _capsule(shank_o, np.zeros(3), np.array([0.0, 0.0, -Lsh]), 0.045, col[sw])
+    _cuff_site(shank_o, "shank", sw, np.array([0.0, 0.0, -Lsh * CUFF_FRACTION["shank"]]))
+
+    foot_o = shank_o.add_body()
+    foot_o.name = f"foot_{sw}"
+    foot_o.pos = [0.0, 0.0, -Lsh]
+    f = seg[f"foot_{sw}"]
+    _add_joint(foot_o, f"ankle_{sw}", False, jp, friction)
+    _set_inertial(foot_o, f.mass_kg, np.array([f.com_from_proximal_m, 0.0, -0.5 * ha]),
+                  f.inertia_kgm2)
+    _foot_geoms(foot_o, body, sw, -ha)
+
+    limits = jp.torque_limits()
+    for i, name in enumerate(JOINT_NAMES):
+        a = spec.add_actuator()
+        a.name = name
+        a.trntype = mujoco.mjtTrn.mjTRN_JOINT
+        a.target = name
+        a.gear = [1.0, 0, 0, 0, 0, 0]
+        a.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        a.ctrlrange = [-limits[i], limits[i]]
+
+    cam = spec.worldbody.add_camera()
+    cam.name = "side"
+    cam.pos = [0.0, -3.2, 0.9]
+    cam.quat = [0.7071068, 0.7071068, 0.0, 0.0]
+    return spec
+
+
+def _cuff_site(b: mujoco.MjsBody, seg: str, side: str, pos: np.ndarray) -> None:
+    s = b.add_site()
+    s.name = f"cuff_{seg}_{side}"
+    s.pos = [float(v) for v in pos]
+    s.size = [0.02, 0.02, 0.02]
+    s.rgba = [1.0, 0.8, 0.1, 1.0]
+
+
+def compile_pair(body: BodyModel, *, joints: JointParams | None = None, friction: bool = True,
+                 timestep_s: float = 0.0005) -> dict[str, mujoco.MjModel]:
+    """Compile the right- and left-rooted models.
+
+    Parameters
+    ----------
+    body, joints, friction, timestep_s
+        As for :func:`build_spec`.
+
+    Returns
+    -------
+    dict
+        ``{"right": MjModel, "left": MjModel}``.
+    """
+    return {side: build_spec(body, side, joints=joints, friction=friction,
+                             timestep_s=timestep_s).compile()
+            for side in ("right", "left")}

@@ -1,0 +1,145 @@
+"""Named access to one compiled pinned-stance model, and the nominal dynamics.
+
+:class:`Chain` maps the canonical joint order of :mod:`exo_gym.joints` to MuJoCo's
+``qpos``/``qvel`` addresses of one model (they differ between the right- and
+left-rooted trees) and reads named quantities. :class:`NominalDynamics` is what
+controllers see: ``dynamics(q, dq, stance) -> (M, h)`` from models built with the
+nominal parameters only, never from the (possibly perturbed) plant.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from exo_gym.joints import JOINT_NAMES, N_JOINTS, Side, check_side
+from exo_gym.model.anthropometry import SEGMENTS
+
+
+class Chain:
+    """Index maps and named readers of one compiled model.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        A model from :func:`exo_gym.model.builder.build_spec`.
+    stance : {"right", "left"}
+        Which foot is its root.
+    """
+
+    def __init__(self, model: mujoco.MjModel, stance: Side) -> None:
+        self.model = model
+        self.stance: Side = stance
+        jid = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n) for n in JOINT_NAMES]
+        self.qadr = np.array([model.jnt_qposadr[j] for j in jid], dtype=np.intp)
+        self.dadr = np.array([model.jnt_dofadr[j] for j in jid], dtype=np.intp)
+        # qpos index k holds canonical joint perm[k]; lets dense matrices be reordered.
+        self.body_id = {n: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n)
+                        for n in SEGMENTS}
+        self.site_id = {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_SITE, i): i
+                        for i in range(model.nsite)}
+        self.root_body = self.body_id["foot_r" if stance == "right" else "foot_l"]
+        self.body_ids = np.array([self.body_id[n] for n in SEGMENTS], dtype=np.intp)
+        self.mass = model.body_mass[self.body_ids].copy()
+        self.inertia_y = model.body_inertia[self.body_ids, 1].copy()
+        self.total_mass = float(self.mass.sum())
+        self._ix = np.ix_(self.dadr, self.dadr)
+
+    def set_state(self, data: mujoco.MjData, q: np.ndarray, dq: np.ndarray) -> None:
+        """Write canonical-order joint positions (rad) and velocities (rad/s) into ``data``."""
+        data.qpos[self.qadr] = q
+        data.qvel[self.dadr] = dq
+
+    def get_q(self, data: mujoco.MjData) -> np.ndarray:
+        """Joint positions (rad), shape (7,), canonical order."""
+        return data.qpos[self.qadr]
+
+    def get_dq(self, data: mujoco.MjData) -> np.ndarray:
+        """Joint velocities (rad/s), shape (7,), canonical order."""
+        return data.qvel[self.dadr]
+
+    def full_inertia(self, data: mujoco.MjData, out: np.ndarray) -> np.ndarray:
+        """Dense joint-space inertia (kg m^2), canonical order; needs ``qM`` computed.
+
+        Parameters
+        ----------
+        data : mujoco.MjData
+            Data after ``mj_crb`` (or ``mj_forward``).
+        out : ndarray, shape (7, 7)
+            Scratch in MuJoCo order; overwritten.
+        """
+        mujoco.mj_fullM(self.model, data, out)
+        return out[self._ix]
+
+    def set_root_x(self, x: float) -> None:
+        """Place the stance foot's ankle projection at world ``x`` (m) on the ground."""
+        self.model.body_pos[self.root_body] = (x, 0.0, 0.0)
+
+    def root_x(self) -> float:
+        """World x (m) of the stance foot's ankle projection."""
+        return float(self.model.body_pos[self.root_body, 0])
+
+
+class NominalDynamics:
+    """Nominal rigid-body model of the pinned chain, for controllers.
+
+    ``dynamics(q, dq, stance)`` returns ``M`` (7x7, symmetric positive definite, kg m^2,
+    armature included) and ``h = C(q, dq) dq + G(q)`` (N m) in the canonical joint
+    order. Joint friction is not part of it: to a controller, friction is unmodelled.
+
+    Parameters
+    ----------
+    models : dict
+        ``{"right": MjModel, "left": MjModel}`` compiled from nominal parameters.
+    torque_limits : ndarray, shape (7,)
+        Actuator limits (N m).
+    """
+
+    joint_names: tuple[str, ...] = JOINT_NAMES
+
+    def __init__(self, models: dict[str, mujoco.MjModel], torque_limits: np.ndarray) -> None:
+        self.chains = {s: Chain(m, s) for s, m in models.items()}  # type: ignore[arg-type]
+        self.datas = {s: mujoco.MjData(m) for s, m in models.items()}
+        self.torque_limits = np.asarray(torque_limits, dtype=float).copy()
+        self.total_mass_kg = self.chains["right"].total_mass
+        self._scratch = np.zeros((N_JOINTS, N_JOINTS))
+        self._bias = np.zeros(N_JOINTS)
+
+    def dynamics(self, q: np.ndarray, dq: np.ndarray, stance: str) -> tuple[np.ndarray, np.ndarray]:
+        """Inertia matrix and bias forces of the chain pinned at the ``stance`` foot.
+
+        Parameters
+        ----------
+        q : ndarray, shape (7,)
+            Joint positions (rad), canonical order.
+        dq : ndarray, shape (7,)
+            Joint velocities (rad/s).
+        stance : {"right", "left"}
+            The pinned foot.
+
+        Returns
+        -------
+        M : ndarray, shape (7, 7)
+            Joint-space inertia (kg m^2).
+        h : ndarray, shape (7,)
+            Coriolis, centrifugal and gravity torques (N m).
+        """
+        try:
+            chain = self.chains[stance]
+        except KeyError:
+            check_side(stance)
+            raise
+        d = self.datas[stance]
+        chain.set_state(d, q, dq)
+        m = chain.model
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_crb(m, d)
+        mujoco.mj_comVel(m, d)
+        mujoco.mj_rne(m, d, 0, self._bias)
+        M = chain.full_inertia(d, self._scratch)
+        return M, self._bias[chain.dadr].copy()
+
+    def gravity(self, q: np.ndarray, stance: str) -> np.ndarray:
+        """Gravity torques G(q) (N m), shape (7,)."""
+        return self.dynamics(q, np.zeros(N_JOINTS), stance)[1]
