@@ -1,0 +1,148 @@
+"""``exo-gym leaderboard``: run a suite, write ``DIR/leaderboard.{md,csv}`` and figures.
+
+::
+
+    exo-gym leaderboard --suite paper --seeds 10 --out results
+
+Runs every policy (``--policy``, else the suite's ``policies``, else
+:data:`DEFAULT_POLICIES`) on every scenario of the suite (or ``--scenario``) for seeds
+``0..N-1`` (``--seeds``, else the suite's), stores episodes in ``DIR`` (resumable),
+stores traces of the first seed, then writes the tables (see
+:mod:`exo_gym.benchmark.leaderboard`), ``DIR/provenance.json`` and ``DIR/figures/``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shlex
+from typing import Any
+
+from exo_gym.benchmark.commands_bench import (
+    add_common,
+    check_common,
+    env_kwargs,
+    parse_seeds,
+    split_list,
+)
+
+DEFAULT_POLICIES: tuple[str, ...] = ("ctc", "smc", "smc_oracle", "pftc", "aftc")
+DEFAULT_OUT = "results"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Register ``exo-gym leaderboard`` options."""
+    parser.add_argument("--suite", default="paper", help="suite name (default paper)")
+    parser.add_argument("--seeds", default=None, metavar="N|A-B|a,b",
+                        help="seed count, range or list (default: the suite's)")
+    add_common(parser, DEFAULT_OUT, min(2, os.cpu_count() or 1))
+    parser.add_argument("--resamples", type=int, default=2000, metavar="B",
+                        help="bootstrap resamples (default 2000)")
+    parser.add_argument("--bootstrap-seed", type=int, default=0, metavar="S",
+                        help="bootstrap seed (default 0)")
+    parser.add_argument("--no-figures", action="store_true", help="skip the figures")
+
+
+def _suite_seeds(seeds: Any) -> list[int]:
+    if isinstance(seeds, int):
+        return list(range(seeds))
+    return [int(s) for s in seeds]
+
+
+def command_line(args: argparse.Namespace) -> str:
+    """The ``exo-gym leaderboard`` command that reproduces this run."""
+    parts = ["exo-gym", "leaderboard", "--suite", args.suite]
+    if args.seeds is not None:
+        parts += ["--seeds", str(args.seeds)]
+    if args.duration is not None:
+        parts += ["--duration", f"{args.duration:g}"]
+    for p in split_list(args.policy):
+        parts += ["--policy", p]
+    for s in split_list(args.scenario):
+        parts += ["--scenario", s]
+    if args.env_id != "ExoFault-v0":
+        parts += ["--env-id", args.env_id]
+    if args.resamples != 2000:
+        parts += ["--resamples", str(args.resamples)]
+    if args.bootstrap_seed:
+        parts += ["--bootstrap-seed", str(args.bootstrap_seed)]
+    parts += ["--out", os.fspath(args.out)]
+    return shlex.join(parts)
+
+
+def provenance(args: argparse.Namespace, suite: str, seeds: list[int],
+               policies: list[str], scenarios: list[str]) -> dict[str, Any]:
+    """Versions, selection, date and command of a leaderboard run."""
+    import datetime
+    import platform
+    from importlib import metadata
+
+    import exo_gym
+    from exo_gym.benchmark.spec import code_version
+
+    def version(dist: str) -> str:
+        try:
+            return metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            return "not installed"
+
+    return {
+        "command": command_line(args),
+        "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        "exo_gym": exo_gym.__version__,
+        "code_version": code_version(),
+        "mujoco": version("mujoco"),
+        "numpy": version("numpy"),
+        "gymnasium": version("gymnasium"),
+        "python": platform.python_version(),
+        "suite": suite,
+        "scenarios": ", ".join(scenarios),
+        "policies": ", ".join(policies),
+        "seeds": f"{len(seeds)} ({seeds[0]}..{seeds[-1]})" if len(seeds) > 1 else str(seeds),
+        "duration_s": "scenario default" if args.duration is None else f"{args.duration:g}",
+        "env_id": args.env_id,
+        "bootstrap": f"{args.resamples} resamples, seed {args.bootstrap_seed}, 95 % percentile",
+        "executor": f"{args.executor}, {args.workers} workers (results do not depend on it)",
+    }
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the suite and write the leaderboard; returns the exit code."""
+    import json
+    from pathlib import Path
+
+    from exo_gym.benchmark.leaderboard import write_leaderboard
+    from exo_gym.benchmark.spec import PolicySpec
+    from exo_gym.benchmark.sweep import run_sweep
+
+    check_common(args)
+    if args.resamples < 1:
+        raise ValueError(f"--resamples must be >= 1, got {args.resamples}")
+    scenarios: list[Any] = split_list(args.scenario)
+    suite_policies: list[str] = []
+    seeds = parse_seeds(args.seeds) if args.seeds is not None else []
+    if not scenarios or not seeds:
+        from exo_gym.faults import load_suite
+
+        suite = load_suite(args.suite)
+        scenarios = scenarios or list(suite.scenarios)
+        seeds = seeds or _suite_seeds(suite.seeds)
+        suite_policies = list(getattr(suite, "policies", None) or [])
+    names = split_list(args.policy) or suite_policies or list(DEFAULT_POLICIES)
+    policies = [PolicySpec.parse(p) for p in names]
+    df = run_sweep(policies, scenarios, seeds, os.fspath(args.out), env_kwargs=env_kwargs(args),
+                   env_id=args.env_id, workers=args.workers, executor=args.executor,
+                   address=args.address, trace_seeds=seeds[:1], progress=not args.no_progress)
+    scenario_names = sorted(df["scenario"].unique()) if len(df) else []
+    prov = provenance(args, args.suite, seeds, [p.label for p in policies], scenario_names)
+    out = Path(args.out)
+    summary = write_leaderboard(df, out, prov, n_resamples=args.resamples,
+                                seed=args.bootstrap_seed)
+    (out / "provenance.json").write_text(json.dumps(prov, indent=2) + "\n", encoding="utf-8")
+    written = [out / "leaderboard.md", out / "leaderboard.csv"]
+    if not args.no_figures:
+        from exo_gym.benchmark.figures import make_figures
+
+        written += make_figures(out, df, summary)
+    print(f"{len(df)} episodes; wrote {len(written)} files to {out}/ (leaderboard.md)")
+    return 0
