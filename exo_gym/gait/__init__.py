@@ -1,0 +1,17 @@
+"""Gait reference of exo_gym: normative data, Fourier fits, flat-foot closure, intent.
+
+* :class:`GaitReference` - q_d, q_d', q_d'' of the 7 joints for level walking.
+* :class:`WaistProfile` - the waist's Fourier profile (a make-time parameter).
+* :class:`HumanIntent` - the wearer's intended gait with stride-to-stride variability.
+* :mod:`exo_gym.gait.kinematics` - planar forward kinematics on a flat stance foot.
+* :mod:`exo_gym.gait.normative` - the shipped normative data and Fourier helpers.
+"""
+
+from __future__ import annotations
+
+from exo_gym.gait import kinematics, normative
+from exo_gym.gait.intent import HumanIntent
+from exo_gym.gait.reference import GaitReference
+from exo_gym.gait.waist import WaistProfile
+
+__all__ = ["GaitReference", "HumanIntent", "WaistProfile", "kinematics", "normative"]
