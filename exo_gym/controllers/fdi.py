@@ -1,0 +1,202 @@
+"""Fault detection and isolation from the observer's fault-torque estimate.
+
+Residual: the observer's fault-torque estimate M^ z^ (N m, per joint), low-pass
+filtered (the estimate carries the observer's sampling chatter and the torque noise).
+Detection: joint i is flagged when |r_i| stays above its threshold T_i for a dwell
+time; flags latch until reset. Isolation: the flagged joint whose residual crossed
+its threshold first (ties: the largest |r_i| / T_i).
+
+Thresholds are calibrated, not typed in (:func:`calibrate_thresholds`): run
+fault-free episodes of the scenario (same noise, same model uncertainty, same
+controller), take each joint's largest residual after the observer's warm-up, and
+multiply by a margin. :func:`store_thresholds` writes them into the ``aftc`` parameter
+set (``envs/params/aftc.yaml``, key ``fdi_threshold``), with their provenance.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from exo_gym.controllers.params import params_dir, write_param_file
+from exo_gym.joints import JOINT_NAMES, N_JOINTS
+
+
+class FaultDetector:
+    """Threshold-and-dwell detector with first-crossing isolation (vectorised).
+
+    Parameters
+    ----------
+    thresholds : ndarray, shape (7,)
+        T_i (N m), positive.
+    dwell_s : float
+        Time (s) the residual must stay above T_i before joint i is flagged.
+    warmup_s : float
+        No detection before this time (s) after reset (observer convergence).
+    dt : float
+        Update period (s).
+    filter_hz : float
+        Cut-off (Hz) of the first-order low-pass filter on the residual.
+    """
+
+    def __init__(self, thresholds: np.ndarray, dwell_s: float, warmup_s: float, dt: float,
+                 filter_hz: float) -> None:
+        self.thresholds = np.asarray(thresholds, dtype=float).reshape(N_JOINTS)
+        if np.any(self.thresholds <= 0.0):
+            raise ValueError(f"fdi thresholds must be > 0 N m, got {self.thresholds}")
+        self.dwell_s = float(dwell_s)
+        self.warmup_s = float(warmup_s)
+        self.dt = float(dt)
+        self._gamma = 1.0 - np.exp(-2.0 * np.pi * float(filter_hz) * self.dt)
+        self.reset()
+
+    def reset(self) -> None:
+        """Clear the filter, the flags and the crossing times."""
+        self.residual = np.zeros(N_JOINTS)
+        self.flags = np.zeros(N_JOINTS, dtype=bool)
+        self.detection_time: float | None = None
+        self.isolated: int | None = None
+        self._crossed = np.full(N_JOINTS, np.inf)   # start of the current run above T (s)
+        self._started = False
+
+    def update(self, fault_torque: np.ndarray, t: float) -> None:
+        """Filter the new estimate and update the flags.
+
+        Parameters
+        ----------
+        fault_torque : ndarray, shape (7,)
+            Fault-torque estimate M^ z^ (N m).
+        t : float
+            Time (s) since reset.
+        """
+        if not self._started:
+            self.residual = np.array(fault_torque, dtype=float)
+            self._started = True
+        else:
+            self.residual = self.residual + self._gamma * (fault_torque - self.residual)
+        if t < self.warmup_s:
+            return
+        above = np.abs(self.residual) > self.thresholds
+        self._crossed = np.where(above, np.minimum(self._crossed, t), np.inf)
+        new = above & ~self.flags & (t - self._crossed >= self.dwell_s - 1e-9)
+        if not new.any():
+            return
+        if self.detection_time is None:
+            self.detection_time = float(t)
+            first = self._crossed == self._crossed[new].min()
+            cand = np.flatnonzero(new & first)
+            ratio = np.abs(self.residual[cand]) / self.thresholds[cand]
+            self.isolated = int(cand[np.argmax(ratio)])
+        self.flags = self.flags | new
+
+    @property
+    def isolated_joint(self) -> str | None:
+        """Name of the isolated joint, or None before detection."""
+        return None if self.isolated is None else JOINT_NAMES[self.isolated]
+
+
+def calibrate_thresholds(env_factory: Callable[[], Any], policy_factory: Callable[[Any], Any],
+                         seeds: Iterable[int], margin: float = 1.5, warmup_s: float = 0.5,
+                         floor_nm: float = 0.5, max_steps: int | None = None) -> np.ndarray:
+    """Detection thresholds from fault-free episodes: margin x the largest residual.
+
+    Parameters
+    ----------
+    env_factory : callable
+        ``env_factory() -> env``: the scenario *without faults* (same noise and
+        uncertainty), e.g. ``lambda: gym.make("ExoFault-v0", scenario="nominal")``.
+    policy_factory : callable
+        ``policy_factory(env) -> policy`` whose ``diagnostics()`` has ``fdi_residual``
+        (an ``aftc`` controller, with the gains it will run with).
+    seeds : iterable of int
+        Episode seeds (each one env reset and policy reset).
+    margin : float
+        Multiplier (> 1) on the largest fault-free residual.
+    warmup_s : float
+        Residuals before this time (s) are ignored (observer convergence).
+    floor_nm : float
+        Lowest threshold returned (N m), so that a noise-free run cannot give T = 0.
+    max_steps : int, optional
+        Cap on steps per episode (default: until termination or truncation).
+
+    Returns
+    -------
+    ndarray, shape (7,)
+        Thresholds T_i (N m), canonical joint order.
+
+    Raises
+    ------
+    ValueError
+        On bad arguments, or if any actuator fault is active during an episode.
+    """
+    if not margin > 1.0:
+        raise ValueError(f"margin must be > 1, got {margin}")
+    if not warmup_s >= 0.0:
+        raise ValueError(f"warmup_s must be >= 0 s, got {warmup_s}")
+    if not floor_nm > 0.0:
+        raise ValueError(f"floor_nm must be > 0 N m, got {floor_nm}")
+    seeds = [int(s) for s in seeds]
+    if not seeds:
+        raise ValueError("seeds must hold at least one seed")
+    env = env_factory()
+    policy = policy_factory(env)
+    peak = np.zeros(N_JOINTS)
+    try:
+        for seed in seeds:
+            obs, _ = env.reset(seed=seed)
+            policy.reset(seed=seed)
+            step = 0
+            while max_steps is None or step < max_steps:
+                action, _ = policy.predict(obs)
+                obs, _, terminated, truncated, info = env.step(action)
+                policy.observe_info(info)
+                _check_fault_free(info, seed, step)
+                diag = policy.diagnostics()
+                if policy.time_s >= warmup_s:
+                    peak = np.maximum(peak, np.abs(diag["fdi_residual"]))
+                step += 1
+                if terminated or truncated:
+                    break
+    finally:
+        env.close()
+    return np.maximum(margin * peak, floor_nm)
+
+
+def _check_fault_free(info: dict, seed: int, step: int) -> None:
+    fault = info.get("fault") if isinstance(info, dict) else None
+    active = fault.get("active", False) if isinstance(fault, dict) else False
+    if np.any(np.asarray(active, dtype=bool)):
+        raise ValueError(f"calibration needs fault-free episodes: a fault is active "
+                         f"(seed {seed}, step {step}); build env_factory without faults")
+
+
+def store_thresholds(thresholds: np.ndarray, path: str | Path | None = None,
+                     **provenance: Any) -> Path:
+    """Write calibrated thresholds into the ``aftc`` parameter set.
+
+    Parameters
+    ----------
+    thresholds : ndarray, shape (7,)
+        T_i (N m) from :func:`calibrate_thresholds`.
+    path : str or Path, optional
+        Target file; default ``envs/params/aftc.yaml``. Other values there are kept.
+    **provenance
+        How they were obtained (scenario, seeds, margin, warmup_s, ...); stored under
+        ``fdi_threshold_provenance``.
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
+    arr = np.asarray(thresholds, dtype=float).reshape(-1)
+    if arr.shape != (N_JOINTS,) or np.any(~np.isfinite(arr)) or np.any(arr <= 0.0):
+        raise ValueError(f"thresholds must be {N_JOINTS} positive finite values (N m), got {arr}")
+    target = Path(path) if path is not None else params_dir() / "aftc.yaml"
+    prov = {"procedure": "calibrate_thresholds: margin x max fault-free |residual| after warm-up",
+            **provenance}
+    return write_param_file(target, {"fdi_threshold": [round(float(v), 4) for v in arr]},
+                            {"fdi_threshold_provenance": prov})

@@ -1,0 +1,142 @@
+"""Third-order super-twisting observer (paper eq. 9): velocity and unknown-input estimate.
+
+Per joint, with the measured angle x1 = q, the model acceleration
+f = M^-1 (tau - h^(q, x2^)) and e_o = x1 - x1^:
+
+    w     = a1 sig^(2/3)(e_o)                 (= x1^' - x2^)
+    x1^'  = x2^ + w
+    x2^'  = f + a2 sig^(1/2)(w) + z^          (a2 sig^(1/2)(w) = a2 sqrt(a1) sig^(1/3)(e_o))
+    z^'   = a3 sign(w)                        (sign(w) = sign(e_o))
+
+This is Levant's (2003) recursive second-order differentiator applied to the residual
+acceleration, with the gains a1 = 2 L^(1/3), a2 = 1.5 L^(1/2), a3 = 1.1 L, where L
+bounds |d'|, the rate of change of the unknown acceleration d (fault, uncertainty,
+disturbance). In continuous time z^ = d and x2^ = dq after a finite time.
+
+Discretisation at the control period dt (``discretisation``):
+
+* ``"taylor"`` (default): explicit Euler plus the second-order Taylor term of the
+  position, x1^ += dt (x2^ + w) + dt^2/2 (f + z^), the homogeneous discretisation of
+  Livne and Levant (2014). The Taylor term keeps the position prediction consistent
+  with the estimated acceleration, so the injection w only has to carry the estimation
+  error: at dt = 1 ms the steady-state errors scale as L dt^3, L dt^2, L dt for
+  (x1, x2, z) instead of growing from the O(dt^2) prediction error of plain Euler.
+* ``"euler"``: plain explicit Euler of the three equations.
+* ``"semi_implicit"``: z^ first, then x2^ with the new z^, then x1^ with the new x2^.
+
+Every update costs a handful of vector operations; the observer never calls the model
+itself (the controller passes f computed from the M, h it already has).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+DISCRETISATIONS: tuple[str, ...] = ("taylor", "euler", "semi_implicit")
+
+
+def levant_gains(lipschitz: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Levant's second-order differentiator gains for a bound L on |d'|.
+
+    Parameters
+    ----------
+    lipschitz : ndarray
+        L (rad/s^3), positive, per channel.
+
+    Returns
+    -------
+    a1, a2, a3 : ndarray
+        2 L^(1/3) (1/s^(1/3) units), 1.5 L^(1/2), 1.1 L (rad/s^3).
+    """
+    L = np.asarray(lipschitz, dtype=float)
+    if np.any(~np.isfinite(L)) or np.any(L <= 0.0):
+        raise ValueError(f"observer L (bound on |d'|, rad/s^3) must be > 0 and finite, got {L}")
+    return _gains(L)
+
+
+def _gains(L: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    return 2.0 * np.cbrt(L), 1.5 * np.sqrt(L), 1.1 * L
+
+
+class SuperTwistingObserver:
+    """Vectorised third-order super-twisting observer over n channels.
+
+    Parameters
+    ----------
+    lipschitz : ndarray, shape (n,)
+        L per channel (rad/s^3): the bound on |d'| that sets the gains.
+    dt : float
+        Update period (s).
+    discretisation : {"taylor", "euler", "semi_implicit"}
+        Integration scheme (see the module docstring).
+    """
+
+    def __init__(self, lipschitz: np.ndarray, dt: float,
+                 discretisation: str = "taylor") -> None:
+        if discretisation not in DISCRETISATIONS:
+            raise ValueError(f"discretisation must be one of {DISCRETISATIONS}, "
+                             f"got {discretisation!r}")
+        if not (np.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt must be a positive period in s, got {dt}")
+        self.a1, self.a2, self.a3 = levant_gains(lipschitz)
+        self.n = self.a1.shape[0]
+        self.dt = float(dt)
+        self.discretisation = discretisation
+        self.x1 = np.zeros(self.n)
+        self.x2 = np.zeros(self.n)
+        self.z = np.zeros(self.n)
+        self.f_last = np.zeros(self.n)
+        self.initialised = False
+
+    def reset(self, x1: np.ndarray | None = None, x2: np.ndarray | None = None) -> None:
+        """Restart from a measured position (rad) and velocity (rad/s); z^ = 0."""
+        self.x1 = np.zeros(self.n) if x1 is None else np.array(x1, dtype=float)
+        self.x2 = np.zeros(self.n) if x2 is None else np.array(x2, dtype=float)
+        self.z = np.zeros(self.n)
+        self.f_last = np.zeros(self.n)
+        self.initialised = x1 is not None
+
+    @property
+    def acceleration(self) -> np.ndarray:
+        """Estimated joint acceleration f + z^ (rad/s^2) over the last update interval."""
+        return self.f_last + self.z
+
+    def set_lipschitz(self, lipschitz: np.ndarray) -> None:
+        """Replace the bound L (rad/s^3, per channel, positive) and hence the gains.
+
+        Unchecked (hot path): the caller guarantees L > 0, e.g. L_tau / diag(M).
+        """
+        self.a1, self.a2, self.a3 = _gains(lipschitz)
+
+    def update(self, y: np.ndarray, f: np.ndarray, lipschitz: np.ndarray | None = None) -> None:
+        """Advance one period.
+
+        Parameters
+        ----------
+        y : ndarray, shape (n,)
+            Measured position x1 (rad) at the start of the period.
+        f : ndarray, shape (n,)
+            Model acceleration M^-1 (tau - h^) (rad/s^2) with the torque applied over
+            the period.
+        lipschitz : ndarray, shape (n,), optional
+            New bound L (rad/s^3) for this period (gains follow); unchanged if omitted.
+        """
+        if lipschitz is not None:
+            self.set_lipschitz(lipschitz)
+        dt = self.dt
+        e_o = y - self.x1
+        w = self.a1 * np.abs(e_o) ** (2.0 / 3.0) * np.sign(e_o)
+        inj2 = self.a2 * np.sqrt(np.abs(w)) * np.sign(w)
+        inj3 = self.a3 * np.sign(w)
+        if self.discretisation == "semi_implicit":
+            self.z = self.z + dt * inj3
+            self.x2 = self.x2 + dt * (f + inj2 + self.z)
+            self.x1 = self.x1 + dt * (self.x2 + w)
+        else:
+            x2_old, z_old = self.x2, self.z
+            self.x1 = self.x1 + dt * (x2_old + w)
+            if self.discretisation == "taylor":
+                self.x1 = self.x1 + 0.5 * dt * dt * (f + z_old)
+            self.x2 = x2_old + dt * (f + inj2 + z_old)
+            self.z = z_old + dt * inj3
+        self.f_last = np.asarray(f, dtype=float).copy()

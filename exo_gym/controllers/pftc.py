@@ -1,0 +1,239 @@
+"""PFTC: adaptive back-stepping nonsingular fast integral terminal sliding mode control.
+
+Paper eq. 4-5 with the sign corrections of the method notes (all element-wise per
+joint, e = q - q_ref, sig^a(x) = |x|^a sign(x), r = p/q):
+
+    S2 = e + k1 sig^lam(e) + k2 sig^r(e')          S1 = int S2 dt
+    psi = e' (1 + k1 lam |e|^(lam-1))               Xi = k2 r |e'|^(r-1)
+    S3 = S2' = psi + Xi (ddq - ddq_ref)
+    v1 = S1, alpha1 = -xi1 v1, v2 = S2 - alpha1
+    alpha2 = -xi2 v2 - v1 - xi1 S2,  v3 = S3 - alpha2
+    tau = M^ Xi^-1 (U_n - U_as)
+    U_n = Xi ddq_ref + Xi M^-1 h^ + alpha2 - psi - int (xi3 v3 + v2) dt
+    U_as' = (A^ + xi) sign(v3),   A^' = |v3| / delta
+
+so that v3' = -xi3 v3 - v2 - (A^ + xi) sign(v3) + d' and, with
+V = (v1^2 + v2^2 + v3^2)/2 + delta (A - A^)^2 / 2, V' <= -sum xi_i v_i^2 while |d'| <= A.
+
+Implementation notes (each a named parameter):
+
+* The torque is evaluated as ``M^ (ddq_ref + Xi^-1 (alpha2 - psi - I3 - U_as)) + h^``,
+  algebraically the law above; it needs no ``M^-1`` (h^ passes through exactly).
+* ``eps``: Xi vanishes at e'_i = 0 (r > 1) and Xi^-1 would be infinite; |e'_i| is
+  floored at eps inside Xi, which caps the feedback gain at 1/(k2 r eps^(r-1)).
+* S3 needs the joint acceleration, which no sensor gives. ``accel_source``:
+  ``"difference"`` differentiates the measured velocity and low-pass filters it
+  (``accel_filter_hz``); ``"model"`` predicts it from the nominal model and the last
+  applied torque, M^-1 (tau_prev - h^) (then S3 carries no information on the
+  unknown torque, and robustness rests on the integral state S1).
+* A^ only grows under the paper's law (noise keeps |v3| > 0). Options, off by default:
+  ``dead_zone`` (no adaptation while |v3| < dead_zone) and ``sigma`` (leakage,
+  A^' = |v3|/delta - sigma (A^ - A0)).
+* ``anti_windup``: the env clips the torque to +-torque_limits; while joint i is
+  saturated its integral states (S1, int(xi3 v3 + v2), U_as, A^) are frozen, since
+  integrating an error the actuator cannot act on only winds them up.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+
+from exo_gym.controllers.base import Controller, Measurement
+from exo_gym.controllers.params import ParamsBase, SearchDim, document, spec
+from exo_gym.joints import N_JOINTS
+
+PQ_CHOICES: tuple[tuple[int, int], ...] = ((5, 3), (7, 5), (9, 5), (9, 7), (11, 7), (11, 9))
+"""Odd (p, q) pairs with 1 < p/q < 2 offered to the tuner (largest ratio 9/5)."""
+
+
+def sig(x: np.ndarray, a: float) -> np.ndarray:
+    """sig^a(x) = |x|^a sign(x), element-wise (0 at 0 for a > 0)."""
+    return np.abs(x) ** a * np.sign(x)
+
+
+@document
+@dataclass(frozen=True)
+class PFTCParams(ParamsBase):
+    """Parameters of the adaptive back-stepping NFITSMC (PFTC).
+
+    Units: S2 is in rad (its dominant term is e), so S3, v3 and U_as are in rad/s and
+    A^, xi in rad/s^2. The defaults give back-stepping poles near -20 1/s and a
+    terminal surface that halves a 1 mrad error in about 20 ms.
+    """
+
+    k1: Any = field(default=1.0, metadata=spec(
+        unit="rad^(1-lam)", per_joint=True, gt=0.0,
+        doc="weight of the fast-terminal term sig^lam(e) in S2",
+        search=SearchDim(0.01, 10.0, log=True, per_joint=True)))
+    k2: Any = field(default=0.02, metadata=spec(
+        unit="rad^(1-p/q) s^(p/q)", per_joint=True, gt=0.0,
+        doc="weight of the nonsingular terminal term sig^(p/q)(e') in S2",
+        search=SearchDim(0.002, 0.5, log=True, per_joint=True)))
+    lam: float = field(default=2.0, metadata=spec(
+        unit="-", gt=1.0,
+        doc="exponent lambda of the fast-terminal term; must exceed p/q",
+        search=SearchDim(1.9, 3.0)))
+    p: int = field(default=5, metadata=spec(
+        unit="-", gt=0, doc="numerator of the terminal exponent p/q (odd)"))
+    q: int = field(default=3, metadata=spec(
+        unit="-", gt=0, doc="denominator of the terminal exponent p/q (odd)"))
+    xi1: Any = field(default=20.0, metadata=spec(
+        unit="1/s", per_joint=True, gt=0.0,
+        doc="back-stepping gain on v1 = S1",
+        search=SearchDim(1.0, 80.0, per_joint=True)))
+    xi2: Any = field(default=20.0, metadata=spec(
+        unit="1/s", per_joint=True, gt=0.0,
+        doc="back-stepping gain on v2 = S2 - alpha1",
+        search=SearchDim(1.0, 80.0, per_joint=True)))
+    xi3: Any = field(default=20.0, metadata=spec(
+        unit="1/s", per_joint=True, gt=0.0,
+        doc="back-stepping gain on v3 = S3 - alpha2",
+        search=SearchDim(1.0, 80.0, per_joint=True)))
+    xi: Any = field(default=1.0, metadata=spec(
+        unit="rad/s^2", per_joint=True, gt=0.0,
+        doc="constant part of the switching gain (A^ + xi) sign(v3)",
+        search=SearchDim(0.01, 50.0, log=True, per_joint=True)))
+    delta: Any = field(default=1.0, metadata=spec(
+        unit="s^2", per_joint=True, gt=0.0,
+        doc="adaptation divisor: A^' = |v3| / delta",
+        search=SearchDim(0.01, 100.0, log=True, per_joint=True)))
+    a_hat0: Any = field(default=0.0, metadata=spec(
+        unit="rad/s^2", per_joint=True, ge=0.0,
+        doc="initial adaptive gain A^ after reset"))
+    eps: Any = field(default=0.02, metadata=spec(
+        unit="rad/s", per_joint=True, gt=0.0,
+        doc="floor on |e'| inside Xi (Xi^-1 is singular at e' = 0)",
+        search=SearchDim(0.002, 0.2, log=True, per_joint=True)))
+    dead_zone: Any = field(default=0.0, metadata=spec(
+        unit="rad/s", per_joint=True, ge=0.0,
+        doc="no adaptation while |v3| < dead_zone (0 = paper's law)"))
+    sigma: Any = field(default=0.0, metadata=spec(
+        unit="1/s", per_joint=True, ge=0.0,
+        doc="sigma-modification leakage of A^ towards a_hat0 (0 = paper's law)"))
+    anti_windup: bool = field(default=True, metadata=spec(
+        unit="-", choices=(True, False),
+        doc="freeze a joint's integral states while its torque saturates"))
+    accel_source: str = field(default="difference", metadata=spec(
+        unit="-", choices=("difference", "model"),
+        doc="joint acceleration for S3: filtered finite difference of "
+        "the measured velocity, or nominal-model prediction"))
+    accel_filter_hz: float = field(default=40.0, metadata=spec(
+        unit="Hz", gt=0.0,
+        doc="cut-off of the first-order filter on the "
+        "finite-difference acceleration",
+        search=SearchDim(5.0, 200.0, log=True)))
+
+    coupled_search: ClassVar[dict] = {("p", "q"): SearchDim(choices=PQ_CHOICES)}
+
+    def check(self) -> None:
+        """p, q odd positive integers, 1 < p/q < 2, lam > p/q."""
+        for name in ("p", "q"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or v <= 0 or v % 2 == 0:
+                raise ValueError(f"{type(self).__name__}.{name} must be an odd positive "
+                                 f"integer, got {v!r}")
+        ratio = self.p / self.q
+        if not 1.0 < ratio < 2.0:
+            raise ValueError(f"{type(self).__name__}: p/q must satisfy 1 < p/q < 2 "
+                             f"(nonsingular terminal surface), got {self.p}/{self.q}")
+        if not self.lam > ratio:
+            raise ValueError(f"{type(self).__name__}.lam must exceed p/q = {ratio:.4g} "
+                             f"(fast terminal surface), got {self.lam}")
+
+
+class PFTC(Controller):
+    """Adaptive back-stepping NFITSMC (``make("pftc", env)``)."""
+
+    name = "pftc"
+    Params: ClassVar[type[ParamsBase]] = PFTCParams
+
+    def _setup(self) -> None:
+        p = self.params
+        for name in ("k1", "k2", "xi1", "xi2", "xi3", "xi", "delta", "a_hat0", "eps",
+                     "dead_zone", "sigma"):
+            setattr(self, "_" + name, p.vec(name))
+        self._r = p.p / p.q
+        self._lam = float(p.lam)
+        self._gamma = 1.0 - np.exp(-2.0 * np.pi * getattr(p, "accel_filter_hz", 40.0) * self.dt)
+
+    def _reset_state(self) -> None:
+        z = np.zeros(N_JOINTS)
+        self.s1 = z.copy()        # int S2 dt (rad s)
+        self.i3 = z.copy()        # int (xi3 v3 + v2) dt (rad/s)
+        self.u_as = z.copy()      # adaptive switching integral (rad/s)
+        self.a_hat = self._a_hat0.copy()
+        self.v1 = z.copy()
+        self.v2 = z.copy()
+        self.v3 = z.copy()
+        self._s2 = z.copy()
+        self._dq_prev: np.ndarray | None = None
+        self._acc = z.copy()
+
+    # -------------------------------------------------------------- sliding law
+    def _acceleration(self, meas: Measurement, m: np.ndarray, h: np.ndarray,
+                      dq: np.ndarray) -> np.ndarray:
+        """Joint acceleration estimate for S3 (rad/s^2, (7,))."""
+        if self.params.accel_source == "model":
+            return np.linalg.solve(m, self.last_action - h)
+        if self._dq_prev is None:
+            self._acc = meas.ddq_ref.copy()
+        else:
+            self._acc = self._acc + self._gamma * ((dq - self._dq_prev) / self.dt - self._acc)
+        self._dq_prev = dq.copy()
+        return self._acc
+
+    def _sliding_torque(self, meas: Measurement, dq: np.ndarray, acc: np.ndarray,
+                        m: np.ndarray, h: np.ndarray) -> np.ndarray:
+        """Back-stepping NFITSMC torque (N m, (7,)) from error, velocity and acceleration."""
+        e = meas.q - meas.q_ref
+        de = dq - meas.dq_ref
+        r, lam = self._r, self._lam
+        abs_e = np.abs(e)
+        s2 = e + self._k1 * abs_e**lam * np.sign(e) + self._k2 * sig(de, r)
+        psi = de * (1.0 + self._k1 * lam * abs_e ** (lam - 1.0))
+        xi_mat = self._k2 * r * np.maximum(np.abs(de), self._eps) ** (r - 1.0)
+        v1 = self.s1
+        v2 = s2 + self._xi1 * v1
+        alpha2 = -self._xi2 * v2 - v1 - self._xi1 * s2
+        s3 = psi + xi_mat * (acc - meas.ddq_ref)
+        self.v1, self.v2, self.v3, self._s2 = v1.copy(), v2, s3 - alpha2, s2
+        ddq_cmd = meas.ddq_ref + (alpha2 - psi - self.i3 - self.u_as) / xi_mat
+        return m @ ddq_cmd + h
+
+    def _control(self, meas: Measurement) -> np.ndarray:
+        m, h = self.nominal.dynamics(meas.q, meas.dq, meas.stance)
+        acc = self._acceleration(meas, m, h, meas.dq)
+        return self._sliding_torque(meas, meas.dq, acc, m, h)
+
+    def _after_clip(self, meas: Measurement, tau_raw: np.ndarray,
+                    tau_applied: np.ndarray) -> None:
+        self._integrate(tau_raw)
+
+    def _integrate(self, tau_raw: np.ndarray) -> None:
+        """Advance S1, int(xi3 v3 + v2), U_as and A^ by one control period."""
+        dt = self.dt
+        run = np.ones(N_JOINTS, dtype=bool)
+        if self.params.anti_windup:
+            run = np.abs(tau_raw) <= self.torque_limits
+        v3 = self.v3
+        self.s1 = np.where(run, self.s1 + dt * self._s2, self.s1)
+        self.i3 = np.where(run, self.i3 + dt * (self._xi3 * v3 + self.v2), self.i3)
+        self.u_as = np.where(run, self.u_as + dt * (self.a_hat + self._xi) * np.sign(v3),
+                             self.u_as)
+        abs_v3 = np.abs(v3)
+        rate = np.where(abs_v3 >= self._dead_zone, abs_v3 / self._delta, 0.0)
+        rate = rate - self._sigma * (self.a_hat - self._a_hat0)
+        self.a_hat = np.where(run, self.a_hat + dt * rate, self.a_hat)
+
+    def lyapunov(self) -> float:
+        """Back-stepping part of V, (v1^2 + v2^2 + v3^2)/2, summed over joints."""
+        return float(0.5 * np.sum(self.v1**2 + self.v2**2 + self.v3**2))
+
+    def diagnostics(self) -> dict[str, Any]:
+        """``A_hat`` (rad/s^2), ``v1`` (rad s), ``v2`` (rad), ``v3`` (rad/s), ``U_as``
+        (rad/s), ``S2`` (rad); each (7,), copies."""
+        return {"A_hat": self.a_hat.copy(), "v1": self.v1.copy(), "v2": self.v2.copy(),
+                "v3": self.v3.copy(), "U_as": self.u_as.copy(), "S2": self._s2.copy()}
