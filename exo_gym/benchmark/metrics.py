@@ -39,10 +39,12 @@ name                        unit    formula                                     
 
 Recovery: with the error norm ``n_k = ||e_k||_2`` (deg) and the band
 ``b = max(RECOVERY_FACTOR * rms_{t_k < t_f}(n), RECOVERY_FLOOR_DEG)`` (the floor alone if
-no row precedes the fault), ``recovery_time_s = t_m + dt - t_f`` where ``m`` is the last
-post row with ``n_m > b`` (0 if none); if the error never settles this is the remaining
-time ``t_end - t_f``. FDI metrics are NaN for a policy without ``diag.fault_detected``
-(no estimator), as is ``fault_est_rmse_nm`` without ``diag.fault_torque_hat``.
+no row precedes the fault), ``recovery_time_s = min(t_m + dt, t_end) - t_f`` where ``m``
+is the last post row with ``n_m > b`` (0 if there is none) and ``t_end`` the last row's
+time: if the error never settles, it is the remaining time ``t_end - t_f``.
+FDI metrics are NaN for a policy without ``diag.fault_detected`` (no estimator), as is
+``fault_est_rmse_nm`` without ``diag.fault_torque_hat``. The fault onset recorded is
+that of the schedule; row times are end-of-step times, so delays resolve to one ``dt``.
 """
 
 from __future__ import annotations
@@ -143,7 +145,7 @@ def tracking_metrics(
     elif violating.size == 0:
         out["recovery_time_s"] = 0.0
     else:
-        out["recovery_time_s"] = float(t[violating[-1]] + dt - t_fault)
+        out["recovery_time_s"] = float(min(t[violating[-1]] + dt, t[-1]) - t_fault)
     return out
 
 
