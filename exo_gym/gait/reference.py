@@ -114,12 +114,19 @@ class GaitReference:
         c = self.closure
         kmax = max(self.harmonics, self.waist.harmonics)
         shank = c.shank
-        # Rows: waist, then per leg hip, knee, shank pitch S, S - normative ankle (G).
-        leg = np.stack([c.hip, c.knee, shank, shank - c.ankle_normative])
-        leg = pad(leg, kmax)
         flip = np.ones(2 * kmax + 1)
         flip[1::2] = flip[2::2] = (-1.0) ** np.arange(1, kmax + 1)  # half a stride later
-        rows0 = np.vstack([pad(self.waist.as_array(), kmax), leg, leg * flip])
+        # Rows 0-6: the joints in canonical order, with the shank pitch S in the ankle slots
+        # (the stance ankle); rows 7, 8: G = S - normative ankle of the right and left leg,
+        # so that ankle = S - window * G.
+        rows0 = np.zeros((9, 2 * kmax + 1))
+        rows0[JOINT_INDEX["waist"]] = pad(self.waist.as_array(), kmax)
+        for side, sign, g_row in (("right", 1.0, 7), ("left", flip, 8)):
+            ih, ik, ia = leg_indices(side)  # type: ignore[arg-type]
+            rows0[ih] = pad(c.hip, kmax) * sign
+            rows0[ik] = pad(c.knee, kmax) * sign
+            rows0[ia] = pad(shank, kmax) * sign
+            rows0[g_row] = pad(shank - c.ankle_normative, kmax) * sign
         d1, d2 = _derivative_rows(rows0)
         T = self.stride_time_s
         self._rows = np.vstack([rows0, d1 / T, d2 / T**2])  # (27, 2 kmax + 1)
@@ -128,7 +135,7 @@ class GaitReference:
         self._basis = np.empty(2 * kmax + 1)
         self._basis[0] = 1.0
         self._pelvis = pad(c.pelvis, kmax)
-        self._idx = [JOINT_INDEX["waist"], *leg_indices("right"), *leg_indices("left")]
+        self._ankle = (leg_indices("right")[2], leg_indices("left")[2])
 
     # -- phase and stance -------------------------------------------------------------
     def phase(self, t: float) -> float:
@@ -158,31 +165,23 @@ class GaitReference:
         q_d, dq_d, ddq_d : ndarray, shape (7,)
             rad, rad/s, rad/s^2 in canonical joint order.
         """
-        phi = (float(t) / self.stride_time_s) % 1.0
+        T = self.stride_time_s
+        phi = (float(t) / T) % 1.0
         e = np.exp(self._jw * phi)
         b = self._basis
-        b[1::2], b[2::2] = e.real, e.imag
+        b[1::2] = e.real
+        b[2::2] = e.imag
         v = self._rows @ b
-        T = self.stride_time_s
-        wr, dwr, ddwr = _window_scalar(phi)
-        wl, dwl, ddwl = _window_scalar((phi + 0.5) % 1.0)
-        out = v.reshape(3, 9)
-        q, dq, ddq = np.empty(7), np.empty(7), np.empty(7)
-        order = self._idx
-        q[order[:3]] = out[0, :3]
-        q[order[4:6]] = out[0, 5:7]
-        dq[order[:3]] = out[1, :3]
-        dq[order[4:6]] = out[1, 5:7]
-        ddq[order[:3]] = out[2, :3]
-        ddq[order[4:6]] = out[2, 5:7]
-        for col, ia, (w, dw, ddw) in ((3, order[3], (wr, dwr, ddwr)),
-                                      (7, order[6], (wl, dwl, ddwl))):
-            s0, s1, s2 = out[0, col], out[1, col], out[2, col]
-            g0, g1, g2 = out[0, col + 1], out[1, col + 1], out[2, col + 1]
+        q, dq, ddq = v[0:7], v[9:16], v[18:25]  # views of a fresh array: safe to return
+        for ia, g, p in ((self._ankle[0], 7, phi), (self._ankle[1], 8, (phi + 0.5) % 1.0)):
+            if p <= 0.5:
+                continue  # stance: the window is zero, ankle = shank pitch
+            w, dw, ddw = _window_scalar(p)
             dw, ddw = dw / T, ddw / (T * T)
-            q[ia] = s0 - w * g0
-            dq[ia] = s1 - (dw * g0 + w * g1)
-            ddq[ia] = s2 - (ddw * g0 + 2.0 * dw * g1 + w * g2)
+            g0, g1, g2 = v[g], v[g + 9], v[g + 18]
+            q[ia] -= w * g0
+            dq[ia] -= dw * g0 + w * g1
+            ddq[ia] -= ddw * g0 + 2.0 * dw * g1 + w * g2
         return q, dq, ddq
 
     def evaluate_many(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -200,20 +199,15 @@ class GaitReference:
         """
         phi = np.mod(np.atleast_1d(np.asarray(t, dtype=float)) / self.stride_time_s, 1.0)
         v = fourier_basis(phi, self._kmax) @ self._rows.T  # (N, 27)
-        out = v.reshape(-1, 3, 9)
         T = self.stride_time_s
-        q, dq, ddq = (np.empty((phi.size, 7)) for _ in range(3))
-        order = self._idx
-        for dst, k in ((q, 0), (dq, 1), (ddq, 2)):
-            dst[:, order[:3]] = out[:, k, :3]
-            dst[:, order[4:6]] = out[:, k, 5:7]
-        for col, ia, shift in ((3, order[3], 0.0), (7, order[6], 0.5)):
+        q, dq, ddq = v[:, 0:7].copy(), v[:, 9:16].copy(), v[:, 18:25].copy()
+        for ia, g, shift in ((self._ankle[0], 7, 0.0), (self._ankle[1], 8, 0.5)):
             w, dw, ddw = window(phi + shift)
             dw, ddw = dw / T, ddw / T**2
-            s, g = out[:, :, col], out[:, :, col + 1]
-            q[:, ia] = s[:, 0] - w * g[:, 0]
-            dq[:, ia] = s[:, 1] - (dw * g[:, 0] + w * g[:, 1])
-            ddq[:, ia] = s[:, 2] - (ddw * g[:, 0] + 2.0 * dw * g[:, 1] + w * g[:, 2])
+            g0, g1, g2 = v[:, g], v[:, g + 9], v[:, g + 18]
+            q[:, ia] -= w * g0
+            dq[:, ia] -= dw * g0 + w * g1
+            ddq[:, ia] -= ddw * g0 + 2.0 * dw * g1 + w * g2
         return q, dq, ddq
 
     def pelvis_pitch(self, t: np.ndarray | float) -> np.ndarray:
