@@ -28,6 +28,8 @@ class ActuatorStage:
         self.schedule = spec.schedule
         self.params = spec.params
         self.idx = np.array([joint_index(j) for j in spec.joints], dtype=np.intp)
+        # An int index for a single joint: scalar indexing is ten times cheaper.
+        self.sel: int | np.ndarray = int(self.idx[0]) if len(self.idx) == 1 else self.idx
         self.label = spec.type
         self.last_active = False
 
@@ -59,7 +61,7 @@ class LossOfEffectiveness(ActuatorStage):
     """``f(u) = (1 - rho) u``."""
 
     def _effect(self, t: float, beta: float, u: Vec, tau_cmd: Vec, q: Vec, dq: Vec) -> None:
-        u[self.idx] *= 1.0 - beta * self.params.rho
+        u[self.sel] *= 1.0 - beta * self.params.rho
 
 
 class Bias(ActuatorStage):
@@ -71,7 +73,7 @@ class Bias(ActuatorStage):
         if p.amplitude > 0.0:
             b += p.amplitude * math.sin(2.0 * math.pi * p.frequency_hz
                                         * (t - self.schedule.onset) + p.phase)
-        u[self.idx] += beta * b
+        u[self.sel] += beta * b
 
 
 class StateDependent(ActuatorStage):
@@ -79,9 +81,14 @@ class StateDependent(ActuatorStage):
 
     def _effect(self, t: float, beta: float, u: Vec, tau_cmd: Vec, q: Vec, dq: Vec) -> None:
         c = self.params.coefficients
-        i = self.idx
-        phi = c.sin_q * np.sin(q[i]) + c.q * q[i] + c.dq * dq[i] + c.tau * tau_cmd[i]
-        u[i] += beta * phi
+        i = self.sel
+        if isinstance(i, int):
+            qi = float(q[i])
+            u[i] += beta * (c.sin_q * math.sin(qi) + c.q * qi + c.dq * float(dq[i])
+                            + c.tau * float(tau_cmd[i]))
+        else:
+            u[i] += beta * (c.sin_q * np.sin(q[i]) + c.q * q[i] + c.dq * dq[i]
+                            + c.tau * tau_cmd[i])
 
 
 class Stuck(ActuatorStage):
@@ -96,19 +103,20 @@ class Stuck(ActuatorStage):
     def apply(self, t: float, u: Vec, tau_cmd: Vec, q: Vec, dq: Vec) -> float:
         # Captured at the first step on or after onset, even when an incipient beta is 0.
         if self.held is None and self.schedule.active(t):
-            self.held = u[self.idx].copy()
+            self.held = u[self.sel].copy()
         return super().apply(t, u, tau_cmd, q, dq)
 
     def _effect(self, t: float, beta: float, u: Vec, tau_cmd: Vec, q: Vec, dq: Vec) -> None:
         assert self.held is not None
-        u[self.idx] += beta * (self.held - u[self.idx])
+        # Exactly the held value once fully developed (no rounding from the blend).
+        u[self.sel] = self.held if beta == 1.0 else u[self.sel] + beta * (self.held - u[self.sel])
 
 
 class Outage(ActuatorStage):
     """``f(u) = 0``."""
 
     def _effect(self, t: float, beta: float, u: Vec, tau_cmd: Vec, q: Vec, dq: Vec) -> None:
-        u[self.idx] *= 1.0 - beta
+        u[self.sel] *= 1.0 - beta
 
 
 class TorqueLimit(ActuatorStage):
@@ -132,7 +140,7 @@ class Intermittent(ActuatorStage):
 
     def _effect(self, t: float, beta: float, u: Vec, tau_cmd: Vec, q: Vec, dq: Vec) -> None:
         if self.window_on(t):
-            u[self.idx] *= 1.0 - beta * self.params.rho
+            u[self.sel] *= 1.0 - beta * self.params.rho
 
 
 STAGES: dict[str, type[ActuatorStage]] = {

@@ -22,7 +22,7 @@ import numpy as np
 
 from exo_gym.faults import actuator as act
 from exo_gym.faults import sensor as sen
-from exo_gym.faults.process import Disturbance, torque_noise
+from exo_gym.faults.process import Disturbance, VariateBlock, torque_noise
 from exo_gym.faults.scenario import Scenario
 from exo_gym.joints import JOINT_NAMES, N_JOINTS, joint_index
 
@@ -72,8 +72,8 @@ class FaultEngine:
         self._dist = Disturbance(scenario.disturbance)
         self._fast_act = not self._act and self._a_noise == 0.0
         self._fast_sen = not self._sen and self._enc_std == 0.0
-        self._rng_torque: np.random.Generator | None = None
-        self._rng_encoder: np.random.Generator | None = None
+        self._rng_torque: VariateBlock | None = None
+        self._rng_encoder: VariateBlock | None = None
         self._clear()
 
     # ------------------------------------------------------------------ lifecycle
@@ -96,8 +96,8 @@ class FaultEngine:
             The episode generator; exactly four 32-bit words are drawn from it.
         """
         entropy = [int(x) for x in rng.integers(0, 2**32, size=4, dtype=np.uint64)]
-        self._rng_torque = _child(entropy, _KEY_TORQUE)
-        self._rng_encoder = _child(entropy, _KEY_ENCODER)
+        self._rng_torque = VariateBlock(_child(entropy, _KEY_TORQUE), N_JOINTS, "uniform")
+        self._rng_encoder = VariateBlock(_child(entropy, _KEY_ENCODER), N_JOINTS, "normal")
         self._dist.reset(_child(entropy, _KEY_DISTURBANCE))
         for stage in self._act:
             stage.reset()
@@ -143,16 +143,17 @@ class FaultEngine:
             stage.apply(t, u, cmd, q, dq)
         if self._a_noise > 0.0:
             assert self._rng_torque is not None
-            self._noise = torque_noise(self._a_noise, cmd, self._rng_torque)
+            self._noise = torque_noise(self._a_noise, cmd, self._rng_torque.next())
             u += self._noise
-        hi = self._hi
+        hi, lo = self._hi, self._lo
         if self._limiters:
             hi = self.torque_limits.copy()
             for stage in self._limiters:
                 i = stage.idx
                 hi[i] = np.minimum(hi[i], self.torque_limits[i] * stage.limit_factor(t))
             self._limit = hi
-        out = np.maximum(u, -hi)
+            lo = -hi
+        out = np.maximum(u, lo)
         np.minimum(out, hi, out=out)
         self._delivered[:] = out
         return out
@@ -186,7 +187,7 @@ class FaultEngine:
         y = self._q_true.copy()
         if self._enc_std > 0.0:
             assert self._rng_encoder is not None
-            y += self._enc_std * self._rng_encoder.standard_normal(N_JOINTS)
+            y += self._enc_std * self._rng_encoder.next()
         for stage in self._sen:
             stage.apply(t, y)
         self._q_meas[:] = y

@@ -26,8 +26,45 @@ from exo_gym.faults.schedule import TIME_EPS_S
 from exo_gym.joints import N_JOINTS, joint_index
 
 
-def torque_noise(amplitude: float, tau_cmd: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """Draw one step of torque noise.
+class VariateBlock:
+    """Successive draws of ``width`` variates from one stream, generated in blocks.
+
+    Drawing 256 steps at a time costs a fraction of a microsecond per step instead
+    of one Generator call per step; the sequence depends only on the stream.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        The stream.
+    width : int
+        Variates per step.
+    kind : {"uniform", "normal"}
+        ``U(-1, 1)`` or ``N(0, 1)``.
+    rows : int
+        Steps per block.
+    """
+
+    def __init__(self, rng: np.random.Generator, width: int, kind: str, rows: int = 256) -> None:
+        if kind not in ("uniform", "normal"):
+            raise ValueError(f"kind must be 'uniform' or 'normal', got {kind!r}")
+        self.rng, self.width, self.kind, self.rows = rng, width, kind, rows
+        self._block = np.zeros((0, width))
+        self._k = 0
+
+    def next(self) -> np.ndarray:
+        """The next step's variates, shape (width,) (a view: use before the next call)."""
+        if self._k >= len(self._block):
+            shape = (self.rows, self.width)
+            self._block = (self.rng.uniform(-1.0, 1.0, shape) if self.kind == "uniform"
+                           else self.rng.standard_normal(shape))
+            self._k = 0
+        row = self._block[self._k]
+        self._k += 1
+        return row
+
+
+def torque_noise(amplitude: float, tau_cmd: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """One step of torque noise from its uniform variates.
 
     Parameters
     ----------
@@ -35,18 +72,18 @@ def torque_noise(amplitude: float, tau_cmd: np.ndarray, rng: np.random.Generator
         Bound ``a`` as a fraction of the command, in [0, 1].
     tau_cmd : ndarray, shape (7,)
         Commanded torque (N m).
-    rng : numpy.random.Generator
-        The torque-noise stream; 7 uniforms are drawn.
+    u : ndarray, shape (7,)
+        Variates ``U(-1, 1)`` for this step (from the torque-noise stream).
 
     Returns
     -------
     ndarray, shape (7,)
-        Noise torque (N m), ``a |tau_cmd| u`` with ``u ~ U(-1, 1)``.
+        Noise torque (N m), ``a |tau_cmd| u``.
     """
-    u = rng.uniform(-1.0, 1.0, N_JOINTS)
-    u *= np.abs(tau_cmd)
-    u *= amplitude
-    return u
+    out = np.abs(tau_cmd)
+    out *= u
+    out *= amplitude
+    return out
 
 
 class Disturbance:

@@ -11,11 +11,17 @@ from __future__ import annotations
 
 import numpy as np
 
+from exo_gym.faults.process import VariateBlock
 from exo_gym.faults.scenario import FaultSpec
 from exo_gym.joints import joint_index
 
 Vec = np.ndarray
 """A joint-space vector, shape (7,), canonical order."""
+
+
+def blend(cur: np.ndarray, target: np.ndarray, beta: float) -> np.ndarray:
+    """``cur + beta (target - cur)``, exactly ``target`` when beta is 1."""
+    return target if beta == 1.0 else cur + beta * (target - cur)
 
 
 class SensorStage:
@@ -64,8 +70,12 @@ class Drift(SensorStage):
 class Noise(SensorStage):
     """``f(y) = y + std n``, ``n ~ N(0, 1)`` i.i.d. per joint and step."""
 
+    def reset(self, rng: np.random.Generator) -> None:
+        super().reset(rng)
+        self._draws = VariateBlock(rng, len(self.idx), "normal")
+
     def apply(self, t: float, y: Vec) -> float:
-        self._n = self.rng.standard_normal(len(self.idx))
+        self._n = self._draws.next()
         return super().apply(t, y)
 
     def _effect(self, t: float, beta: float, y: Vec) -> None:
@@ -88,7 +98,7 @@ class Freeze(SensorStage):
 
     def _effect(self, t: float, beta: float, y: Vec) -> None:
         assert self.held is not None
-        y[self.idx] += beta * (self.held - y[self.idx])
+        y[self.idx] = blend(y[self.idx], self.held, beta)
 
 
 class Dropout(SensorStage):
@@ -99,9 +109,11 @@ class Dropout(SensorStage):
     def reset(self, rng: np.random.Generator) -> None:
         super().reset(rng)
         self.prev = None
+        self._draws = VariateBlock(rng, len(self.idx), "uniform")
 
     def apply(self, t: float, y: Vec) -> float:
-        self._r = self.rng.random(len(self.idx))
+        # U(-1, 1) variates: a sample drops when (r + 1) / 2 < p.
+        self._r = 0.5 * (self._draws.next() + 1.0)
         if self.prev is None:
             self.prev = y[self.idx].copy()
         beta = super().apply(t, y)
@@ -113,7 +125,7 @@ class Dropout(SensorStage):
         drop = self._r < self.params.probability
         if drop.any():
             cur = y[self.idx]
-            y[self.idx] = np.where(drop, cur + beta * (self.prev - cur), cur)
+            y[self.idx] = np.where(drop, blend(cur, self.prev, beta), cur)
 
 
 class Quantization(SensorStage):
@@ -122,7 +134,7 @@ class Quantization(SensorStage):
     def _effect(self, t: float, beta: float, y: Vec) -> None:
         r = self.params.resolution_rad
         cur = y[self.idx]
-        y[self.idx] = cur + beta * (np.rint(cur / r) * r - cur)
+        y[self.idx] = blend(cur, np.rint(cur / r) * r, beta)
 
 
 class Delay(SensorStage):
@@ -146,8 +158,7 @@ class Delay(SensorStage):
         return super().apply(t, y)
 
     def _effect(self, t: float, beta: float, y: Vec) -> None:
-        cur = y[self.idx]
-        y[self.idx] = cur + beta * (self._old - cur)
+        y[self.idx] = blend(y[self.idx], self._old, beta)
 
 
 STAGES: dict[str, type[SensorStage]] = {
