@@ -37,6 +37,8 @@ class NumberSchema:
         kind = "an integer" if self.integer else "a number"
         if self.lo is None and self.hi is None:
             rng = ""
+        elif self.hi is None:
+            rng = f" {'>' if self.lo_open else '>='} {_fmt(self.lo)}"  # type: ignore[arg-type]
         else:
             left = "(" if self.lo_open else "["
             lo = "-inf" if self.lo is None else _fmt(self.lo)
