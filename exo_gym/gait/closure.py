@@ -63,11 +63,11 @@ def smootherstep(x: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndar
     Value, slope and curvature are 0 at x = 0 and (1, 0, 0) at x = 1, so a blend with it
     keeps a trajectory C2.
     """
-    x = np.clip(np.asarray(x, dtype=float), 0.0, 1.0)
+    x = np.asarray(np.clip(np.asarray(x, dtype=float), 0.0, 1.0))
     s = x**3 * (10.0 - 15.0 * x + 6.0 * x * x)
     ds = 30.0 * x * x * (1.0 - x) ** 2
     dds = 60.0 * x * (1.0 - x) * (1.0 - 2.0 * x)
-    return s, ds, dds
+    return np.asarray(s), np.asarray(ds), np.asarray(dds)
 
 
 def window(phase: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -170,7 +170,8 @@ def _problem(ratios: tuple[float, float, float, float], harmonics: int):
         return _Linear(b @ curve, m)
 
     def combo(*terms: tuple[float, _Linear]) -> _Linear:
-        return _Linear(sum(a * t.v0 for a, t in terms), sum(a * t.m for a, t in terms))
+        v0 = np.sum([a * t.v0 for a, t in terms], axis=0)
+        return _Linear(v0, np.sum([a * t.m for a, t in terms], axis=0))
 
     def leg(phi: np.ndarray, order: int = 0) -> tuple[_Linear, _Linear]:
         p = lin(pel, phi, "", order)
