@@ -279,6 +279,8 @@ def compute_metrics(record: EpisodeRecord) -> dict[str, float]:
     joints = tuple(record.meta.get("joint_names", JOINT_INDEX))
     t = d["time"].astype(float)
     n = t.size
+    # A fault scheduled after the episode's end never happened in it.
+    onsets = [o for o in onsets if n and float(o[1]) <= t[-1]]
     duration = n * dt
     t_f = _first_onset(onsets)
     err = np.rad2deg(d["q_true"] - d["q_ref"])

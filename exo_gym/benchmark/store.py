@@ -93,14 +93,14 @@ def read_records(out_dir: str | Path) -> tuple[dict[str, dict[str, Any]], int]:
     records : dict of str to dict
         ``key_id`` -> record (first valid line per key).
     n_bad : int
-        Torn, corrupt or duplicate lines (and a missing final newline).
+        Torn, corrupt or duplicate lines.
     """
     path = Path(out_dir) / RESULTS_FILE
     if not path.is_file():
         return {}, 0
     raw = path.read_bytes()
     records: dict[str, dict[str, Any]] = {}
-    bad = 0 if not raw or raw.endswith(b"\n") else 1
+    bad = 0
     for line in raw.decode("utf-8", errors="replace").splitlines():
         if not line.strip():
             continue
@@ -146,7 +146,10 @@ class ResultStore:
             raise RuntimeError(f"another sweep is writing to {str(self.dir)!r}") from None
         self.records, n_bad = read_records(self.dir)
         self.n_repaired = n_bad
-        if n_bad:
+        path = self.dir / RESULTS_FILE
+        # A line cut just before its newline is valid but must not swallow the next one.
+        unterminated = path.is_file() and not path.read_bytes().endswith(b"\n")
+        if n_bad or (unterminated and path.stat().st_size):
             text = "".join(encode_line(r) for r in self.records.values())
             _atomic_write(self.dir / RESULTS_FILE, text.encode())
         self._fh = (self.dir / RESULTS_FILE).open("a", encoding="utf-8")
