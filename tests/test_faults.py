@@ -101,7 +101,7 @@ def test_schedule_rejects_bad_values(kw: dict[str, Any]) -> None:
 
 
 # ---------------------------------------------------------------- actuator faults
-ACTUATOR_CASES = {
+ACTUATOR_CASES: dict[str, tuple[dict[str, Any], Any]] = {
     "loss_of_effectiveness": ({"rho": 0.5}, lambda t, c, q, dq, c0: 0.5 * c),
     "bias": ({"bias": 20.0}, lambda t, c, q, dq, c0: c + 20.0),
     "bias_sine": ({"bias": 5.0, "amplitude": 10.0, "frequency_hz": 1.5, "phase": 0.3},
@@ -180,8 +180,9 @@ def _sensor_expect(case: str, t: np.ndarray, q: np.ndarray, q0: float) -> np.nda
             "quantization": np.rint(q / r) * r}[case]
 
 
-SENSOR_PARAMS = {"bias": {"bias": 0.05}, "drift": {"rate": 0.02}, "freeze": {},
-                 "quantization": {"counts_per_rev": 64}}
+SENSOR_PARAMS: dict[str, dict[str, Any]] = {
+    "bias": {"bias": 0.05}, "drift": {"rate": 0.02}, "freeze": {},
+    "quantization": {"counts_per_rev": 64}}
 
 
 @pytest.mark.parametrize("case", sorted(SENSOR_PARAMS))

@@ -176,10 +176,10 @@ def test_suites_load_and_split() -> None:
     board = {s.hash() for s in full.scenarios} | {s.hash() for s in paper.scenarios}
     assert not {s.hash() for s in tune.scenarios} & board
     # Tuning variants: no fault on the same joint at the same onset as a leaderboard fault.
-    placed = {(j, f.onset, f.type) for s in full.scenarios for f in s.faults for j in f.joints}
-    for s in tune.scenarios:
-        for f in s.faults:
-            assert not {(j, f.onset, f.type) for j in f.joints} & placed, s.name
+    placed = {(j, f.onset, f.type) for sc in full.scenarios for f in sc.faults for j in f.joints}
+    for sc in tune.scenarios:
+        for f in sc.faults:
+            assert not {(j, f.onset, f.type) for j in f.joints} & placed, sc.name
     # Leaderboard suites never list a tuning scenario.
     assert not any(n.startswith("tune") for n in full.scenario_names + paper.scenario_names)
 

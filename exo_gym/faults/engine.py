@@ -99,10 +99,10 @@ class FaultEngine:
         self._rng_torque = VariateBlock(_child(entropy, _KEY_TORQUE), N_JOINTS, "uniform")
         self._rng_encoder = VariateBlock(_child(entropy, _KEY_ENCODER), N_JOINTS, "normal")
         self._dist.reset(_child(entropy, _KEY_DISTURBANCE))
-        for stage in self._act:
-            stage.reset()
-        for stage, k in zip(self._sen, self._sen_keys, strict=True):
-            stage.reset(_child(entropy, _KEY_FAULT0 + k))
+        for a_stage in self._act:
+            a_stage.reset()
+        for s_stage, k in zip(self._sen, self._sen_keys, strict=True):
+            s_stage.reset(_child(entropy, _KEY_FAULT0 + k))
         self._clear()
 
     def _require_reset(self) -> None:
