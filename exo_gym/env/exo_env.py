@@ -114,7 +114,7 @@ class ExoFaultEnv(gym.Env):
     # ------------------------------------------------------------ construction
     def _plant_models(self, perturbation: Any) -> dict[str, mujoco.MjModel]:
         cfg = self.config
-        if perturbation is None or perturbation.is_identity():
+        if perturbation is None or perturbation.is_identity:
             if self._plant_cache is None:
                 self._plant_cache = compile_pair(self.body, joints=self._joint_params,
                                                  friction=cfg.friction,
@@ -126,7 +126,7 @@ class ExoFaultEnv(gym.Env):
             frictionloss_nm=self._joint_params.frictionloss_nm,
             armature_kgm2=self._joint_params.armature_kgm2,
             torque_limit_nm=self._joint_params.torque_limit_nm,
-            friction_scale=tuple(float(v) for v in perturbation.friction_array()),
+            friction_scale=tuple(float(v) for v in perturbation.friction_array),
         )
         return compile_pair(body, joints=jp, friction=cfg.friction, timestep_s=self._timestep)
 
@@ -282,7 +282,7 @@ class ExoFaultEnv(gym.Env):
             "cuff_force_n": self.cuffs.force_n.copy(),
             "stance": ph.stance,
             "stance_switched": switched,
-            "landing": ph.landing.copy() if switched else np.full(3, np.nan),
+            "landing": ph.landing.copy() if switched else np.zeros(3),
             "swing_clearance_m": ph.swing_clearance(),
             "fell": self._fell,
             "diverged": diverged,

@@ -42,7 +42,9 @@ class PinnedPhysics:
             s: {k: c.site_id[k] for k in ("heel_r", "toe_r", "heel_l", "toe_l")}
             for s, c in self.chains.items()
         }
-        self._warn_badqacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
+        self._warn_bad = [int(w) for w in (mujoco.mjtWarning.mjWARN_BADQACC,
+                                            mujoco.mjtWarning.mjWARN_BADQVEL,
+                                            mujoco.mjtWarning.mjWARN_BADQPOS)]
         self.landing = np.full(3, np.nan)
 
     @property
@@ -93,19 +95,19 @@ class PinnedPhysics:
         Returns
         -------
         bool
-            False if the simulation diverged (non-finite state or MuJoCo's bad-qacc
-            reset); the state is then left as MuJoCo left it.
+            False if the simulation diverged (non-finite state, or MuJoCo's reset after
+            a bad qpos/qvel/qacc); the state is then left as MuJoCo left it.
         """
         m, d, c = self.model, self.data, self.chain
         d.ctrl[:] = torque
         d.qfrc_applied[c.dadr] = qfrc_extra
-        warn0 = d.warning[self._warn_badqacc].number
+        warn0 = sum(d.warning[w].number for w in self._warn_bad)
         for _ in range(self.n_substeps):
             mujoco.mj_step(m, d)
         # After mj_step, kinematics, qacc and velocities belong to the start of the last
         # substep, a consistent set for the ZMP and the reaction wrench.
         mujoco.mj_rnePostConstraint(m, d)
-        if d.warning[self._warn_badqacc].number != warn0:
+        if sum(d.warning[w].number for w in self._warn_bad) != warn0:
             return False
         return bool(np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()
                     and np.abs(d.qvel).max() < 1e3)

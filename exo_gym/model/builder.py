@@ -132,7 +132,7 @@ def _add_joint(b: mujoco.MjsBody, name: str, reversed_: bool, jp: JointParams,
     j.armature = jp.armature_kgm2[kind]
     if friction:
         scale = jp.friction_scale[JOINT_NAMES.index(name)]
-        j.damping = jp.damping_nms[kind] * scale
+        j.damping = [jp.damping_nms[kind] * scale, 0.0, 0.0]  # linear term only
         j.frictionloss = jp.frictionloss_nm[kind] * scale
 
 
