@@ -144,10 +144,38 @@ def test_incipient_profile_shape_on_delivered_torque() -> None:
     np.testing.assert_allclose(beta, 1.0 - np.exp(-0.5 * (t[on] - 1.0)), atol=1e-12)
 
 
+@pytest.mark.parametrize("ftype", ["stuck", "torque_limit"])
+def test_incipient_blend_of_stuck_and_torque_limit(ftype: str) -> None:
+    params = {"fraction": 0.2} if ftype == "torque_limit" else {}
+    eng = make_engine(fault("actuator", ftype, params, profile="incipient", kappa=2.0))
+    rng = np.random.default_rng(0)
+    held = None
+    for k in range(100, 400):
+        t = k * DT
+        cmd = rng.uniform(-140.0, 140.0, N_JOINTS)
+        out = eng.actuator(t, cmd, np.zeros(7), np.zeros(7))
+        beta = 1.0 - math.exp(-2.0 * (t - 1.0))
+        if ftype == "stuck":
+            held = cmd[KNEE] if held is None else held  # the command at the onset step
+            expect = cmd[KNEE] + beta * (held - cmd[KNEE])
+        else:
+            lim = LIM[KNEE] * (1.0 - beta * 0.8)
+            expect = float(np.clip(cmd[KNEE], -lim, lim))
+            assert math.isclose(eng.info()["torque_limit"][KNEE], lim, rel_tol=1e-12)
+        assert math.isclose(out[KNEE], expect, rel_tol=1e-12, abs_tol=1e-12)
+        assert eng.info()["active"][KNEE]
+
+
 def test_intermittent_duty_cycle() -> None:
     eng = make_engine(fault("actuator", "intermittent", {"period_s": 0.5, "duty": 0.3}))
     t, cmd, _, _, out = run_actuator(eng, n=600)
     lossy = out[:, KNEE] == 0.0
+    eng.reset(np.random.default_rng(0))
+    flags = []
+    for x in t:
+        eng.actuator(x, cmd[0], np.zeros(7), np.zeros(7))
+        flags.append(eng.info()["active"][KNEE])
+    np.testing.assert_array_equal(flags, lossy)  # present only in its lossy windows
     phase = np.round((t - 1.0) / DT).astype(int) % 50
     expect = (t >= 1.0 - 1e-9) & (phase < 15)  # 30 % of each 50-step period, from its start
     np.testing.assert_array_equal(lossy, expect)
