@@ -113,7 +113,7 @@ def summarize(results: Any, n_resamples: int = 2000, seed: int = 0) -> Any:
                 if scenario not in per_scenario:
                     continue
                 v = per_scenario[scenario][metric].to_numpy(dtype=float)
-                v = v[np.isfinite(v)]
+                v = np.sort(v[np.isfinite(v)])  # sorted: resamples independent of row order
                 strata.append(v)
                 mean, lo, hi, n = bootstrap_mean_ci(
                     [v], _rng(seed, str(label), scenario, metric), n_resamples

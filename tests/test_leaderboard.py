@@ -1,0 +1,122 @@
+"""Leaderboard statistics, ranks, oracle handling, files and the command line."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from exo_gym.benchmark import synthetic
+from exo_gym.benchmark.commands_bench import parse_seeds
+from exo_gym.benchmark.leaderboard import (
+    DAGGER,
+    OVERALL,
+    bootstrap_mean_ci,
+    summarize,
+    write_leaderboard,
+)
+from exo_gym.benchmark.metrics import DIRECTION, METRIC_NAMES
+from exo_gym.cli import main
+
+SYN_ID = f"exo_gym.benchmark.synthetic:{synthetic.ENV_ID}"
+
+
+def results(n_seeds: int = 6) -> pd.DataFrame:
+    """Three policies on two scenarios: 'good' beats 'bad' everywhere; 'oracle' beats both."""
+    rng = np.random.default_rng(0)
+    rows = []
+    quality = {"good": 1.0, "bad": 2.0, "oracle": 0.5}
+    for label, q in quality.items():
+        for scenario in ("a", "b"):
+            for seed in range(n_seeds):
+                row = {m: (q if DIRECTION[m] == "lower" else -q) + 0.01 * rng.standard_normal()
+                       for m in METRIC_NAMES}
+                row["fdi_delay_s"] = float("nan")
+                row.update(label=label, policy=label, scenario=scenario, seed=seed,
+                           oracle=label == "oracle")
+                rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def test_bootstrap_interval_properties() -> None:
+    mean, lo, hi, n = bootstrap_mean_ci([np.full(5, 3.0)], np.random.default_rng(1))
+    assert (mean, lo, hi, n) == (3.0, 3.0, 3.0, 5)
+    x = np.random.default_rng(2).normal(10.0, 1.0, 400)
+    a = bootstrap_mean_ci([x], np.random.default_rng(3))
+    b = bootstrap_mean_ci([x], np.random.default_rng(3))
+    assert a == b  # seeded: same bits
+    mean, lo, hi, _ = a
+    # Percentile interval of the mean ~ mean +- 1.96 sigma / sqrt(n).
+    assert lo < mean < hi and (hi - lo) == pytest.approx(2 * 1.96 / np.sqrt(400), rel=0.15)
+    # Stratified: the pooled mean, and strata without spread give no spread.
+    m, lo, hi, n = bootstrap_mean_ci([np.full(3, 1.0), np.full(3, 2.0)], np.random.default_rng(4))
+    assert (m, lo, hi, n) == (1.5, 1.5, 1.5, 6)
+    assert np.isnan(bootstrap_mean_ci([np.array([])], np.random.default_rng(0))[0])
+    with pytest.raises(ValueError, match="n_resamples"):
+        bootstrap_mean_ci([x], np.random.default_rng(0), n_resamples=0)
+
+
+def test_ranks_follow_metric_direction_and_exclude_oracles() -> None:
+    s = summarize(results(), n_resamples=200)
+    assert set(s["scenario"]) == {"a", "b", OVERALL}
+    ranked = s[~s["oracle"] & s["rank"].notna()]
+    assert (ranked[ranked["policy"] == "good"]["rank"] == 1).all()
+    assert (ranked[ranked["policy"] == "bad"]["rank"] == 2).all()
+    assert s[s["oracle"]]["rank"].isna().all()
+    # NaN metrics (no estimator) are not ranked.
+    assert s[s["metric"] == "fdi_delay_s"]["rank"].isna().all()
+    overall = s[(s["scenario"] == OVERALL) & (s["metric"] == "rmse_deg")].set_index("policy")
+    assert overall.loc["good", "n"] == 12
+    assert overall.loc["good", "ci_low"] <= overall.loc["good", "mean"] <= overall.loc["good",
+                                                                                        "ci_high"]
+
+
+def test_summary_does_not_depend_on_row_order() -> None:
+    df = results()
+    a = summarize(df, n_resamples=300, seed=5)
+    b = summarize(df.sample(frac=1.0, random_state=1), n_resamples=300, seed=5)
+    pd.testing.assert_frame_equal(a, b)
+
+
+def test_written_files_mark_oracles_and_carry_provenance(tmp_path: Path) -> None:
+    prov = {"command": "exo-gym leaderboard --suite paper", "numpy": np.__version__}
+    write_leaderboard(results(), tmp_path, prov, n_resamples=100)
+    md = (tmp_path / "leaderboard.md").read_text()
+    assert f"oracle{DAGGER}" in md and "not ranked" in md
+    assert "exo-gym leaderboard --suite paper" in md and "## Scenario `a`" in md
+    csv = pd.read_csv(tmp_path / "leaderboard.csv")
+    assert {"scenario", "policy", "oracle", "metric", "direction", "mean", "ci_low", "ci_high",
+            "rank"} <= set(csv.columns)
+    assert set(csv["metric"]) == set(METRIC_NAMES)
+
+
+def test_parse_seeds() -> None:
+    assert parse_seeds("3") == [0, 1, 2]
+    assert parse_seeds("5-7") == [5, 6, 7]
+    assert parse_seeds("4,2") == [4, 2]
+    for bad in ("0", "x", "-2", "7-5"):
+        with pytest.raises(ValueError, match="seeds"):
+            parse_seeds(bad)
+
+
+def test_leaderboard_command_end_to_end(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "lb"
+    args = ["leaderboard", "--env-id", SYN_ID, "--scenario", "clean,bias_knee_r",
+            "--policy", synthetic.POLICY, "--policy", f"{synthetic.POLICY}?observer=true",
+            "--seeds", "2", "--duration", "1", "--out", str(out), "--workers", "1",
+            "--resamples", "200", "--no-progress"]
+    assert main(args) == 0
+    for name in ("leaderboard.md", "leaderboard.csv", "provenance.json",
+                 "figures/metric_bars.png", "figures/tracking_bias_knee_r.png",
+                 "figures/zmp_clean.png", "figures/fault_estimate_bias_knee_r.png",
+                 "figures/torque_clean.png", "figures/waist_reference.png"):
+        assert (out / name).is_file(), name
+    md = (out / "leaderboard.md").read_text()
+    assert "--seeds 2 --duration 1" in md and "mujoco" in md
+    first = pd.read_csv(out / "leaderboard.csv")
+    assert main(args) == 0  # a rerun reuses every stored episode
+    second = pd.read_csv(out / "leaderboard.csv")
+    pd.testing.assert_frame_equal(first, second)
+    assert "8 episodes" in capsys.readouterr().out
