@@ -311,13 +311,14 @@ def test_intent_is_seeded_continuous_and_differentiable(ref):
     # Derivatives (and so continuity) hold across stride boundaries, which move with the
     # drawn stride times.
     h = 1e-6
-    for t in [*a._starts[1:4], 0.3, 1.7]:
+    starts = [st for st, _, _ in a.strides]
+    for t in [*starts[1:4], 0.3, 1.7]:
         q_p, dq_p, _ = a.evaluate(t + h)
         q_m, dq_m, _ = a.evaluate(t - h)
         _, dq, ddq = a.evaluate(t)
         np.testing.assert_allclose((q_p - q_m) / (2 * h), dq, atol=1e-5)
         np.testing.assert_allclose((dq_p - dq_m) / (2 * h), ddq, atol=2e-3)
-    assert len(set(np.round(np.diff(a._starts[:4]), 9))) > 1  # strides differ in duration
+    assert len({round(d, 9) for _, d, _ in a.strides[:4]}) > 1  # strides differ in duration
 
 
 def test_intent_rejects_bad_parameters(ref):

@@ -26,7 +26,9 @@ is cached on them. Lengths below are in leg lengths (thigh + shank = 1).
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.optimize import minimize
@@ -105,6 +107,8 @@ class Closure:
 
     Attributes
     ----------
+    harmonics : int
+        ``K``.
     hip, knee : ndarray, shape (2 K + 1,)
         Right-leg hip and knee (model zero), corrections included.
     pelvis : ndarray
@@ -142,7 +146,10 @@ class _Linear:
         return self.v0 + self.m @ x
 
 
-def _problem(ratios: tuple[float, float, float, float], harmonics: int):
+def _problem(ratios: tuple[float, float, float, float], harmonics: int,
+             ) -> tuple[Callable[[np.ndarray], tuple[float, np.ndarray]], list[dict[str, Any]],
+                        int, dict[str, Any]]:
+    """Objective (value, gradient), SLSQP constraints, problem size and curve parts."""
     lt, ha, he, to = ratios
     ls = 1.0 - lt
     nf = normative_fit(harmonics)

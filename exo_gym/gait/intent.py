@@ -13,11 +13,11 @@ reference is returned untouched.
 
 from __future__ import annotations
 
+import bisect
 import math
 
 import numpy as np
 
-from exo_gym.gait.closure import smootherstep
 from exo_gym.gait.reference import GaitReference
 
 STRIDE_TIME_CV_MAX = 0.1
@@ -79,7 +79,7 @@ class HumanIntent:
         # Strides 0..i+1 must exist: stride i and the next one's knot values.
         while self._starts[-1] <= t:
             self._draw()
-        i = int(np.searchsorted(self._starts, t, side="right")) - 1
+        i = bisect.bisect_right(self._starts, t) - 1
         while len(self._durations) < i + 2:
             self._draw()
         return i
@@ -89,9 +89,17 @@ class HumanIntent:
         d = self._durations
         return 1.0 / d[0] if i == 0 else 0.5 * (1.0 / d[i - 1] + 1.0 / d[i])
 
+    @property
+    def strides(self) -> list[tuple[float, float, float]]:
+        """Strides drawn so far: ``(start_s, duration_s, amplitude)`` each."""
+        return list(zip(self._starts, self._durations, self._amplitudes, strict=False))
+
     def stride_counter(self, t: float) -> tuple[float, float, float]:
         """Stride counter ``Phi`` (strides) and its first two time derivatives at ``t`` (s)."""
-        if t < 0.0:
+        return self._counter(float(t))[1:]
+
+    def _counter(self, t: float) -> tuple[int, float, float, float]:
+        if not t >= 0.0:
             raise ValueError(f"t must be >= 0 s, got {t}")
         i = self._stride(t)
         h = self._durations[i]
@@ -111,13 +119,13 @@ class HumanIntent:
         p = m0 * h10 + h01 + m1 * h11
         dp = m0 * d10 + d01 + m1 * d11
         ddp = m0 * s10 + s01 + m1 * s11
-        return i + p, dp / h, ddp / (h * h)
+        return i, i + p, dp / h, ddp / (h * h)
 
     def phase(self, t: float) -> float:
         """Intended gait phase in [0, 1) at ``t`` (s)."""
         if self.exact:
             return self.reference.phase(t)
-        return self.stride_counter(t)[0] % 1.0
+        return self._counter(float(t))[1] % 1.0
 
     def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Intended q, q', q'' at ``t`` (s), like :meth:`GaitReference.evaluate`.
@@ -130,17 +138,23 @@ class HumanIntent:
         ref = self.reference
         if self.exact:
             return ref.evaluate(t)
-        big, w, alpha = self.stride_counter(float(t))
-        i = self._stride(float(t))
+        i, big, w, alpha = self._counter(float(t))
         T = ref.stride_time_s
         q, dq, ddq = ref.evaluate((big % 1.0) * T)
-        r, r1, r2 = q - self.mean_posture, dq * T, ddq * (T * T)  # phase derivatives
-        s, ds, dds = (float(v) for v in smootherstep(big - i))
+        x = min(max(big - i, 0.0), 1.0)
+        s = x**3 * (10.0 - 15.0 * x + 6.0 * x * x)  # smootherstep, as in closure
+        ds = 30.0 * x * x * (1.0 - x) ** 2
+        dds = 60.0 * x * (1.0 - x) * (1.0 - 2.0 * x)
         a0, a1 = self._amplitudes[i], self._amplitudes[i + 1]
         a, a_p, a_pp = a0 + (a1 - a0) * s, (a1 - a0) * ds, (a1 - a0) * dds
         da = a_p * w
         dda = a_pp * w * w + a_p * alpha
-        q_h = self.mean_posture + a * r
-        dq_h = da * r + a * r1 * w
-        ddq_h = dda * r + 2.0 * da * r1 * w + a * (r2 * w * w + r1 * alpha)
+        # Chain rule with r = q_ref - mean, r' = T dq_ref, r'' = T^2 ddq_ref (per stride):
+        # q_h = m + a r;  q_h' = a' r + a w r';  q_h'' = a'' r + (2 a' w + a alpha) r' + a w^2 r''.
+        wt = w * T
+        mix = np.array([[a, 0.0, 0.0],
+                        [da, a * wt, 0.0],
+                        [dda, (2.0 * da * w + a * alpha) * T, a * wt * wt]])
+        out = mix @ np.vstack((q - self.mean_posture, dq, ddq))
+        q_h, dq_h, ddq_h = out[0] + self.mean_posture, out[1], out[2]
         return q_h, dq_h, ddq_h
