@@ -65,7 +65,7 @@ class AFTCParams(PFTCParams):
         unit="-", choices=(True, False),
         doc="subtract the estimated fault torque M^ z^ (eq. 10); "
         "False leaves the observer and FDI running on the PFTC law"))
-    observer_lipschitz: Any = field(default=500.0, metadata=spec(
+    observer_lipschitz: Any = field(default=2000.0, metadata=spec(
         unit="N m/s", per_joint=True, gt=0.0,
         doc="bound on the rate of change of the unknown torque; "
         "observer L = this / M^_ii (Levant gains)",
@@ -85,7 +85,9 @@ class AFTCParams(PFTCParams):
         "(observer convergence from its initial state)"))
     fdi_filter_hz: float = field(default=10.0, metadata=spec(
         unit="Hz", gt=0.0,
-        doc="cut-off of the low-pass filter on the residual"))
+        doc="cut-off of the low-pass filter on M^ z^ that gives fault_torque_hat "
+            "and the FDI residual (the raw estimate carries the observer's sampling "
+            "chatter, about +-1.1 L_tau dt)"))
 
 
 class AFTC(PFTC):
@@ -108,7 +110,7 @@ class AFTC(PFTC):
         self.fdi.reset()
         self._m = np.eye(N_JOINTS)
         self._h = np.zeros(N_JOINTS)
-        self._fault_hat = np.zeros(N_JOINTS)
+        self._fault_raw = np.zeros(N_JOINTS)
 
     def _control(self, meas: Measurement) -> np.ndarray:
         obs = self.observer
@@ -133,16 +135,19 @@ class AFTC(PFTC):
         m, h = self._m, self._h
         f = np.linalg.solve(m, tau_applied - h)
         self.observer.update(meas.q, f, self._l_tau / np.diag(m))
-        self._fault_hat = m @ self.observer.z
-        self.fdi.update(self._fault_hat, self.time_s)
+        self._fault_raw = m @ self.observer.z
+        self.fdi.update(self._fault_raw, self.time_s)
 
     def diagnostics(self) -> dict[str, Any]:
         """PFTC signals plus ``dq_hat`` (rad/s), ``z_hat`` (rad/s^2), ``fault_torque_hat``
-        (N m), ``fdi_residual`` (filtered, N m), ``fault_detected`` (7 bools),
-        ``detection_time`` (s or None), ``isolated_joint`` (name or None); copies."""
+        (N m: M^ z^ low-pass filtered at ``fdi_filter_hz``, the FDI residual; also under
+        ``fdi_residual``), ``fault_torque_raw`` (N m: unfiltered M^ z^, what eq. 10
+        cancels), ``fault_detected`` (7 bools), ``detection_time`` (s or None),
+        ``isolated_joint`` (name or None); all copies."""
         fdi = self.fdi
         return {**super().diagnostics(),
                 "dq_hat": self.observer.x2.copy(), "z_hat": self.observer.z.copy(),
-                "fault_torque_hat": self._fault_hat.copy(),
+                "fault_torque_hat": fdi.residual.copy(),
+                "fault_torque_raw": self._fault_raw.copy(),
                 "fdi_residual": fdi.residual.copy(), "fault_detected": fdi.flags.copy(),
                 "detection_time": fdi.detection_time, "isolated_joint": fdi.isolated_joint}

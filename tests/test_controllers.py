@@ -1,0 +1,418 @@
+"""Tests of exo_gym.controllers: interface, parameters, and the properties the theory predicts.
+
+Most tests run on a small fake env defined here: 7 joints, a configuration-dependent
+SPD inertia M(q) with coupling, h = G(q), integrated with sub-steps; optional model
+mismatch, additive fault and torque noise. Tests on the full ``ExoFault-v0`` env are
+at the end (marked slow where they take long).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+import exo_gym.controllers as C
+from exo_gym.controllers.fdi import calibrate_thresholds, store_thresholds
+from exo_gym.controllers.params import SearchDim
+from exo_gym.joints import JOINT_INDEX, JOINT_NAMES, N_JOINTS
+
+STRUCT = {"q": slice(0, 7), "dq": slice(7, 14), "q_ref": slice(14, 21),
+          "dq_ref": slice(21, 28), "ddq_ref": slice(28, 35), "phase": slice(35, 37),
+          "stance": slice(37, 38)}
+NAMES = ("ctc", "smc", "smc_oracle", "pftc", "aftc")
+Fault = Callable[[float, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+
+
+class FakeNominal:
+    """M(q) = B + diag(c cos^2 q) (SPD, coupled), h = G(q) = g sin q; counts calls."""
+
+    joint_names = JOINT_NAMES
+
+    def __init__(self, scale: float = 1.0, limits: float = 150.0) -> None:
+        a = np.random.default_rng(7).normal(0.0, 0.15, (N_JOINTS, N_JOINTS))
+        self.b = (np.diag([3.0, 1.5, 0.6, 0.3, 1.5, 0.6, 0.3]) + 0.2 * a @ a.T) * scale
+        self.g = np.array([40.0, 30.0, 15.0, 5.0, 30.0, 15.0, 5.0]) * scale
+        self.c = np.array([0.5, 0.4, 0.2, 0.05, 0.4, 0.2, 0.05]) * scale
+        self.torque_limits = np.full(N_JOINTS, float(limits))
+        self.calls = 0
+
+    def dynamics(self, q: np.ndarray, dq: np.ndarray, stance: str) -> tuple[np.ndarray, np.ndarray]:
+        self.calls += 1
+        return self.b + np.diag(self.c * np.cos(q) ** 2), self.g * np.sin(q)
+
+
+class FakeEnv:
+    """Sinusoidal references; the plant may differ from the nominal model by ``plant_scale``."""
+
+    def __init__(self, duration: float = 2.0, plant_scale: float = 1.0, fault: Fault | None = None,
+                 q0_offset: float = 0.05, torque_noise: float = 0.0, limits: float = 150.0,
+                 dt: float = 1e-3) -> None:
+        self.dt, self.duration = dt, duration
+        self.nominal = FakeNominal(limits=limits)
+        self.plant = FakeNominal(scale=plant_scale, limits=limits)
+        self.observation_structure = STRUCT
+        self.fault, self.q0_offset, self.torque_noise = fault, q0_offset, torque_noise
+        self.unwrapped = self
+
+    def ref(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        w = 2 * np.pi * np.array([1.0, 0.8, 1.2, 1.5, 0.8, 1.2, 1.5])
+        ph = np.arange(N_JOINTS) * 0.7
+        arg = w * t + ph
+        return 0.3 * np.sin(arg), 0.3 * w * np.cos(arg), -0.3 * w * w * np.sin(arg)
+
+    def reset(self, seed: int | None = None) -> tuple[np.ndarray, dict]:
+        self.rng = np.random.default_rng(seed)
+        self.k = 0
+        q, dq, _ = self.ref(0.0)
+        self.q, self.dq = q + self.q0_offset, dq.copy()
+        self.q_prev = self.q - self.dq * self.dt
+        return self._obs(), {}
+
+    def _obs(self) -> np.ndarray:
+        o = np.zeros(38)
+        q_ref, dq_ref, ddq_ref = self.ref(self.k * self.dt)
+        o[STRUCT["q"]], o[STRUCT["dq"]] = self.q, (self.q - self.q_prev) / self.dt
+        o[STRUCT["q_ref"]], o[STRUCT["dq_ref"]], o[STRUCT["ddq_ref"]] = q_ref, dq_ref, ddq_ref
+        o[37] = 1.0
+        return o
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        t = self.k * self.dt
+        tau = np.clip(action, -self.nominal.torque_limits, self.nominal.torque_limits)
+        added = np.zeros(N_JOINTS) if self.fault is None else self.fault(t, self.q, self.dq, tau)
+        noise = self.torque_noise * np.abs(tau) * self.rng.standard_normal(N_JOINTS)
+        delivered = tau + added + noise
+        self.q_prev = self.q.copy()
+        h = self.dt / 4
+        for _ in range(4):
+            m, g = self.plant.dynamics(self.q, self.dq, "right")
+            self.dq = self.dq + h * np.linalg.solve(m, delivered - g)
+            self.q = self.q + h * self.dq
+        self.k += 1
+        info = {"fault": {"torque_added": added + noise, "torque_noise": noise,
+                          "active": np.abs(added) > 0.0}, "torque_delivered": delivered}
+        return self._obs(), 0.0, False, self.k * self.dt >= self.duration - 1e-12, info
+
+    def close(self) -> None:
+        pass
+
+
+def rollout(env: FakeEnv, pol: C.Controller, seed: int = 0) -> dict[str, np.ndarray | list]:
+    """Run one episode: true errors (rad), actions (N m), diagnostics per step."""
+    obs, _ = env.reset(seed)
+    pol.reset(seed)
+    errs, taus, diags = [], [], []
+    done = False
+    while not done:
+        action, _ = pol.predict(obs)
+        errs.append(env.q - obs[STRUCT["q_ref"]])
+        obs, _, term, trunc, info = env.step(action)
+        pol.observe_info(info)
+        taus.append(action)
+        diags.append(pol.diagnostics())
+        done = term or trunc
+    t = np.arange(len(errs)) * env.dt
+    return {"t": t, "e": np.array(errs), "tau": np.array(taus), "diag": diags}
+
+
+def bias_fault(joint: str, bias: float, onset: float) -> Fault:
+    i = JOINT_INDEX[joint]
+
+    def fault(t: float, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        out = np.zeros(N_JOINTS)
+        out[i] = bias if t >= onset else 0.0
+        return out
+    return fault
+
+
+def total_variation(tau: np.ndarray, dt: float) -> float:
+    """Chattering measure: sum |u_(k+1) - u_k| per second, summed over joints (N m/s)."""
+    return float(np.abs(np.diff(tau, axis=0)).sum() / (len(tau) * dt))
+
+
+# ============================================================== interface and parameters
+@pytest.mark.parametrize("name", NAMES)
+def test_make_predict_shape_and_sb3_signature(name: str) -> None:
+    env = FakeEnv()
+    pol = C.make(name, env)
+    obs, _ = env.reset(0)
+    action, state = pol.predict(obs, state="keep", episode_start=np.array([True]))
+    assert action.dtype == np.float64 and action.shape == (N_JOINTS,)
+    assert state == "keep"
+    assert np.all(np.abs(action) <= env.nominal.torque_limits)
+    batched, _ = pol.predict(obs[None, :])
+    assert batched.shape == (1, N_JOINTS)
+    assert pol.uses_ground_truth == (name == "smc_oracle")
+
+
+def test_unknown_names_and_parameters_are_rejected() -> None:
+    env = FakeEnv()
+    with pytest.raises(ValueError, match="unknown controller"):
+        C.make("lqr", env)
+    with pytest.raises(ValueError, match=r"unknown .*parameter"):
+        C.make("pftc", env, xi4=1.0)
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    ({"p": 4, "q": 3}, "odd"),
+    ({"p": 7, "q": 3}, r"1 < p/q < 2"),
+    ({"p": 3, "q": 3}, r"1 < p/q < 2"),
+    ({"lam": 1.5}, "lam must exceed p/q"),
+    ({"k1": -1.0}, "k1 must be > 0"),
+    ({"xi3": [1.0] * 6}, "7 values"),
+    ({"eps": 0.0}, "eps must be > 0"),
+    ({"accel_source": "sensor"}, "accel_source"),
+])
+def test_structural_constraints_name_the_parameter(kwargs: dict, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        C.make("pftc", FakeEnv(), **kwargs)
+
+
+def test_per_joint_values_and_scalars_broadcast() -> None:
+    gains = [10.0, 11.0, 12.0, 13.0, 14.0, 15.0, 16.0]
+    pol = C.make("smc", FakeEnv(), k=gains, lam=7.0)
+    np.testing.assert_array_equal(pol.k, gains)
+    np.testing.assert_array_equal(pol.lam, np.full(N_JOINTS, 7.0))
+
+
+def test_parameter_file_is_loaded_and_kwargs_override(tmp_path: Path) -> None:
+    path = tmp_path / "pftc.yaml"
+    path.write_text(yaml.safe_dump({"params": {"xi1": 7.0, "xi2": 9.0},
+                                    "source": "test provenance"}))
+    pol = C.make("pftc", FakeEnv(), params_path=path, xi2=3.0)
+    assert pol.params.xi1 == (7.0,) * N_JOINTS      # from the file
+    assert pol.params.xi2 == (3.0,) * N_JOINTS      # kwarg wins
+    path.write_text(yaml.safe_dump({"params": {"xi9": 1.0}}))
+    with pytest.raises(ValueError, match="xi9"):
+        C.make("pftc", FakeEnv(), params_path=path)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_every_parameter_is_documented_with_a_unit(name: str) -> None:
+    from dataclasses import fields
+    cls = C.controller_class(name).Params
+    for f in fields(cls):
+        assert f.metadata["unit"] and f.metadata["doc"], f.name
+        assert f.name in (cls.__doc__ or "")
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_any_point_of_the_search_space_is_a_valid_parameter_set(name: str) -> None:
+    rng = np.random.default_rng(0)
+    space = C.controller_class(name).search_space()
+    assert space
+    for _ in range(30):
+        point: dict = {}
+        for key, dim in space.items():
+            assert isinstance(dim, SearchDim)
+            if dim.choices is not None:
+                value = dim.choices[rng.integers(len(dim.choices))]
+            else:
+                assert dim.low < dim.high
+                lo, hi = (np.log(dim.low), np.log(dim.high)) if dim.log else (dim.low, dim.high)
+                value = rng.uniform(lo, hi, N_JOINTS if dim.per_joint else None)
+                value = np.exp(value) if dim.log else value
+            if isinstance(key, tuple):
+                point.update(dict(zip(key, value, strict=True)))
+            else:
+                point[key] = value
+        C.make(name, FakeEnv(), params_path=False, **point)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_reset_clears_state_and_runs_repeat_bit_for_bit(name: str) -> None:
+    env = FakeEnv(duration=0.3, plant_scale=1.2, torque_noise=0.05)
+    pol = C.make(name, env)
+    a = rollout(env, pol, seed=3)["tau"]
+    b = rollout(env, pol, seed=3)["tau"]
+    np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_one_model_evaluation_per_step(name: str) -> None:
+    env = FakeEnv(duration=0.05)
+    pol = C.make(name, env)
+    env.nominal.calls = 0
+    r = rollout(env, pol)
+    assert env.nominal.calls == len(r["tau"])
+
+
+def test_observe_info_is_ignored_by_non_oracles() -> None:
+    env = FakeEnv()
+    obs, _ = env.reset(0)
+    info = {"fault": {"torque_added": np.full(N_JOINTS, 50.0)}}
+    for name in ("ctc", "smc", "pftc", "aftc"):
+        p1, p2 = C.make(name, env), C.make(name, env)
+        p2.observe_info(info)
+        np.testing.assert_array_equal(p1.predict(obs)[0], p2.predict(obs)[0])
+
+
+# ============================================================== numerical safety
+@pytest.mark.parametrize("name", NAMES)
+def test_finite_at_rest_and_at_zero_error(name: str) -> None:
+    env = FakeEnv()
+    pol = C.make(name, env)
+    obs = np.zeros(38)
+    obs[37] = 1.0                       # at rest, on the reference, e = e' = 0
+    for _ in range(50):
+        action, _ = pol.predict(obs)
+        assert np.isfinite(action).all()
+        for v in pol.diagnostics().values():
+            if isinstance(v, np.ndarray):
+                assert np.isfinite(v).all()
+
+
+def test_pftc_torque_continuous_through_zero_velocity_error() -> None:
+    # The floor on |e'| in Xi makes the law finite and continuous at e' = 0.
+    env = FakeEnv()
+    obs, _ = env.reset(0)
+    torques = []
+    for de in (0.0, 1e-12, -1e-12):
+        pol = C.make("pftc", env)
+        o = obs.copy()
+        o[STRUCT["q"]] = o[STRUCT["q_ref"]] + 0.01
+        o[STRUCT["dq"]] = o[STRUCT["dq_ref"]] + de
+        torques.append(pol.predict(o)[0])
+    np.testing.assert_allclose(torques[1], torques[0], atol=1e-6)
+    np.testing.assert_allclose(torques[2], torques[0], atol=1e-6)
+
+
+@pytest.mark.parametrize("name", ["pftc", "aftc"])
+def test_adaptive_gain_never_decreases_under_the_paper_law(name: str) -> None:
+    env = FakeEnv(duration=1.0, plant_scale=1.2, torque_noise=0.1)
+    r = rollout(env, C.make(name, env))
+    a_hat = np.array([d["A_hat"] for d in r["diag"]])
+    assert np.all(np.diff(a_hat, axis=0) >= 0.0)
+    assert a_hat[-1].sum() > 0.0
+
+
+def test_sigma_modification_and_dead_zone_bound_the_adaptive_gain() -> None:
+    env = FakeEnv(duration=1.0, plant_scale=1.2, torque_noise=0.1)
+    paper = rollout(env, C.make("pftc", env))["diag"][-1]["A_hat"]
+    leaky = rollout(env, C.make("pftc", env, sigma=5.0))["diag"][-1]["A_hat"]
+    dead = rollout(env, C.make("pftc", env, dead_zone=1e3))["diag"][-1]["A_hat"]
+    assert np.all(leaky < paper)
+    np.testing.assert_array_equal(dead, np.zeros(N_JOINTS))   # |v3| never reaches 1e3
+
+
+def test_anti_windup_freezes_integrators_when_saturated() -> None:
+    env = FakeEnv(duration=0.5, limits=5.0)      # far too weak to hold the gravity torque
+    free = C.make("pftc", env, anti_windup=False)
+    held = C.make("pftc", env)
+    rollout(env, free)
+    rollout(env, held)
+    assert np.abs(held.s1).max() < np.abs(free.s1).max()
+    assert np.abs(held.u_as).max() <= np.abs(free.u_as).max()
+
+
+# ============================================================== closed-loop properties
+def test_ctc_error_follows_the_designed_linear_dynamics() -> None:
+    # Exact model: e'' + 2 zeta wn e' + wn^2 e = 0; from e(0) = e0, e'(0) = 0 and zeta = 1,
+    # e(t) = e0 (1 + wn t) exp(-wn t).
+    wn, e0 = 20.0, 0.05
+    env = FakeEnv(duration=0.3, q0_offset=e0)
+    r = rollout(env, C.make("ctc", env, omega_n=wn, zeta=1.0))
+    theory = e0 * (1 + wn * r["t"]) * np.exp(-wn * r["t"])
+    assert np.abs(r["e"] - theory[:, None]).max() < 0.05 * e0
+
+
+@pytest.mark.parametrize("name", ["ctc", "smc", "pftc", "aftc"])
+def test_tracking_error_converges_from_an_initial_offset(name: str) -> None:
+    env = FakeEnv(duration=1.5, plant_scale=1.1)
+    r = rollout(env, C.make(name, env))
+    late = r["t"] > 1.0
+    assert np.abs(r["e"][late]).max() < 0.05 * 0.05 * 2   # within 10 % of the 50 mrad offset
+
+
+def test_pftc_lyapunov_function_decreases() -> None:
+    # V = (v1^2 + v2^2 + v3^2)/2 on the exact-model fake plant. Continuous time:
+    # V' <= -sum xi_i v_i^2. Sampled, V decreases to an ultimate bound set by the
+    # discretisation (mostly the half-sample lag of the finite-difference velocity in
+    # psi): sampled every 10 ms it never increases while above 10x that bound, and it
+    # falls by more than three decades.
+    env = FakeEnv(duration=1.0, q0_offset=0.05)
+    pol = C.make("pftc", env, accel_source="model")   # the plant is the nominal model
+    obs, _ = env.reset(0)
+    pol.reset()
+    values = []
+    for k in range(1000):
+        action, _ = pol.predict(obs)
+        obs, *_ = env.step(action)
+        if k % 10 == 9:
+            values.append(pol.lyapunov())
+    values = np.array(values)
+    floor = values[len(values) // 2:].max()
+    above = values[:-1] > 10.0 * floor
+    assert above.sum() >= 3
+    assert np.all(np.diff(values)[above] < 0.0)
+    assert floor < 1e-3 * values[0]
+
+
+def test_smc_chatters_more_than_the_terminal_sliding_controllers() -> None:
+    env = FakeEnv(duration=1.0, plant_scale=1.2)
+    tv = {n: total_variation(rollout(env, C.make(n, env))["tau"], env.dt)
+          for n in ("smc", "pftc", "aftc")}
+    assert tv["smc"] > 3.0 * tv["pftc"] and tv["smc"] > 3.0 * tv["aftc"], tv
+
+
+def test_oracle_cancels_a_constant_bias_exactly_after_one_step() -> None:
+    # tau_oracle = tau_smc - bias (one step late): from the second step on the plant sees
+    # exactly the fault-free SMC torque, so the trajectories coincide up to the first step.
+    bias = 30.0
+    faulty = FakeEnv(duration=0.5, fault=bias_fault("knee_r", bias, onset=0.0))
+    clean = FakeEnv(duration=0.5)
+    oracle = rollout(faulty, C.make("smc_oracle", faulty))
+    plain = rollout(clean, C.make("smc", clean))
+    smc_faulty = rollout(faulty, C.make("smc", faulty))
+    gap_oracle = np.abs(oracle["e"] - plain["e"]).max()
+    gap_smc = np.abs(smc_faulty["e"] - plain["e"]).max()
+    assert gap_oracle < 0.05 * gap_smc
+    np.testing.assert_allclose(oracle["diag"][-1]["fault_cancelled"][JOINT_INDEX["knee_r"]], bias)
+
+
+def test_aftc_estimates_isolates_and_compensates_a_bias_fault() -> None:
+    onset, bias = 0.5, 25.0
+    env = FakeEnv(duration=1.2, fault=bias_fault("knee_r", bias, onset), q0_offset=0.0)
+    aftc = C.make("aftc", env, fdi_threshold=8.0)
+    r = rollout(env, aftc)
+    est = np.array([d["fault_torque_hat"] for d in r["diag"]])
+    knee = JOINT_INDEX["knee_r"]
+    after = r["t"] >= onset + 0.3
+    assert np.all(np.abs(est[after, knee] - bias) <= 0.1 * bias)
+    flags = np.array([d["fault_detected"] for d in r["diag"]])
+    assert not flags[r["t"] < onset].any()
+    last = r["diag"][-1]
+    assert last["isolated_joint"] == "knee_r"
+    assert onset < last["detection_time"] < onset + 0.3
+    pftc = rollout(env, C.make("pftc", env))
+    post = r["t"] >= onset
+    rmse = {n: float(np.sqrt((x["e"][post] ** 2).mean())) for n, x in (("aftc", r), ("pftc", pftc))}
+    assert rmse["aftc"] < rmse["pftc"], rmse
+
+
+# ============================================================== threshold calibration
+def test_calibrate_and_store_thresholds(tmp_path: Path) -> None:
+    def env_factory() -> FakeEnv:
+        return FakeEnv(duration=0.6, plant_scale=1.1)
+
+    def policy_factory(env: FakeEnv) -> C.Controller:
+        return C.make("aftc", env, params_path=False)
+
+    thr = calibrate_thresholds(env_factory, policy_factory, seeds=[0, 1], margin=1.5,
+                               warmup_s=0.3)
+    assert thr.shape == (N_JOINTS,) and np.all(thr > 0.0)
+    # By construction no fault-free residual after the warm-up exceeds T / margin.
+    env = env_factory()
+    r = rollout(env, policy_factory(env), seed=1)
+    res = np.array([d["fdi_residual"] for d in r["diag"]])[r["t"] >= 0.3]
+    assert np.all(np.abs(res) <= thr / 1.5 + 1e-12)
+    path = store_thresholds(thr, tmp_path / "aftc.yaml", seeds=[0, 1], margin=1.5)
+    pol = C.make("aftc", env, params_path=path)
+    np.testing.assert_allclose(pol.params.vec("fdi_threshold"), thr, rtol=1e-3, atol=1e-4)
+    with pytest.raises(ValueError, match="fault-free"):
+        calibrate_thresholds(lambda: FakeEnv(duration=0.1, fault=bias_fault("hip_r", 5.0, 0.0)),
+                             policy_factory, seeds=[0])
