@@ -213,14 +213,12 @@ class ExoFaultEnv(gym.Env):
         self._k += 1
         t_new = self.time
         switched = False
-        if ok:
-            zmp_mb, zmp_cop = ph.zmp()
-            ok = bool(np.isfinite(zmp_mb))
         if not ok:
             info = self._info(tau_cmd, tau_del, saturated, switched=False, diverged=True,
                               reward_terms={})
             info.update(self._last_zmp)
             return self._obs.copy(), 0.0, True, False, info
+        zmp_mb, zmp_cop = ph.zmp()
         self._last_zmp = self._zmp_info(zmp_mb, zmp_cop, t)
         if self.reference.stance(t_new) != ph.stance:
             ph.switch_stance()
@@ -258,8 +256,11 @@ class ExoFaultEnv(gym.Env):
     def _zmp_info(self, zmp_mb: float, zmp_cop: float, t: float) -> dict[str, Any]:
         double = self.reference.double_support(t)
         support = self.physics.support(double)
+        # No ZMP exists when the ground would have to pull (vertical reaction <= 0):
+        # the foot lifts off, which is a loss of balance like a ZMP outside the support.
+        margin = support_margin(zmp_mb, support) if np.isfinite(zmp_mb) else -np.inf
         return {"zmp": zmp_mb, "zmp_cop": zmp_cop, "support": support,
-                "zmp_margin": support_margin(zmp_mb, support), "double_support": double}
+                "zmp_margin": margin, "double_support": double}
 
     _last_zmp: dict[str, Any] = {"zmp": np.nan, "zmp_cop": np.nan, "support": (np.nan, np.nan),
                                  "zmp_margin": np.nan, "double_support": True}

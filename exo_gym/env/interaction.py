@@ -18,6 +18,8 @@ joint-space spring ``K r^2 (q_h - q)`` of the method notes.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from exo_gym.joints import leg_indices
@@ -47,28 +49,24 @@ class CuffModel:
         self.r_s = CUFF_FRACTION["shank"] * shank_m
         self.K = float(stiffness_n_m)
         self.B = float(damping_n_s_m)
-        self._legs = [np.array(leg_indices("right")[:2]), np.array(leg_indices("left")[:2])]
+        self._legs = [leg_indices("right")[:2], leg_indices("left")[:2]]
         self.force_n = np.zeros(4)
         self.force_xz = np.zeros((4, 2))
         self.torque = np.zeros(7)
 
-    def _points(self, hip: np.ndarray, knee: np.ndarray, dhip: np.ndarray,
-                dknee: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Cuff points, velocities and Jacobians; inputs shape (2,) = (right, left)."""
-        a, b = hip, hip - knee
-        sa, ca, sb, cb = np.sin(a), np.cos(a), np.sin(b), np.cos(b)
-        da, db = dhip, dhip - dknee
+    def _leg(self, hip: float, knee: float, dhip: float, dknee: float) -> tuple[float, ...]:
+        """Cuff points, velocities and Jacobians of one leg (pelvis frame, x and z)."""
+        sa, ca = math.sin(hip), math.cos(hip)
+        sb, cb = math.sin(hip - knee), math.cos(hip - knee)
+        db = dhip - dknee
         # Thigh cuff r_t (sin a, -cos a); shank cuff L (sin a, -cos a) + r_s (sin b, -cos b).
-        p_t = self.r_t * np.stack([sa, -ca], -1)
-        v_t = self.r_t * np.stack([ca, sa], -1) * da[:, None]
-        p_s = self.L * np.stack([sa, -ca], -1) + self.r_s * np.stack([sb, -cb], -1)
-        v_s = (self.L * np.stack([ca, sa], -1) * da[:, None]
-               + self.r_s * np.stack([cb, sb], -1) * db[:, None])
-        # d p_s / d hip = L (ca, sa) + r_s (cb, sb);  d p_s / d knee = -r_s (cb, sb)
-        j_t_hip = self.r_t * np.stack([ca, sa], -1)
-        j_s_hip = self.L * np.stack([ca, sa], -1) + self.r_s * np.stack([cb, sb], -1)
-        j_s_knee = -self.r_s * np.stack([cb, sb], -1)
-        return p_t, v_t, p_s, v_s, j_t_hip, j_s_hip, j_s_knee
+        rt, rs, L = self.r_t, self.r_s, self.L
+        return (rt * sa, -rt * ca, rt * ca * dhip, rt * sa * dhip,
+                L * sa + rs * sb, -L * ca - rs * cb,
+                L * ca * dhip + rs * cb * db, L * sa * dhip + rs * sb * db,
+                rt * ca, rt * sa,                      # d thigh cuff / d hip
+                L * ca + rs * cb, L * sa + rs * sb,    # d shank cuff / d hip
+                -rs * cb, -rs * sb)                    # d shank cuff / d knee
 
     def compute(self, q: np.ndarray, dq: np.ndarray, q_h: np.ndarray,
                 dq_h: np.ndarray) -> np.ndarray:
@@ -81,20 +79,20 @@ class CuffModel:
         q_h, dq_h : ndarray, shape (7,)
             Wearer's intended joint positions and velocities.
         """
-        ir, il = self._legs
-        hip_i = np.array([ir[0], il[0]])
-        knee_i = np.array([ir[1], il[1]])
-        pe = self._points(q[hip_i], q[knee_i], dq[hip_i], dq[knee_i])
-        ph = self._points(q_h[hip_i], q_h[knee_i], dq_h[hip_i], dq_h[knee_i])
-        f_t = self.K * (ph[0] - pe[0]) + self.B * (ph[1] - pe[1])
-        f_s = self.K * (ph[2] - pe[2]) + self.B * (ph[3] - pe[3])
-        j_t_hip, j_s_hip, j_s_knee = pe[4], pe[5], pe[6]
+        K, B = self.K, self.B
         tau = self.torque
         tau[:] = 0.0
-        tau[hip_i] = np.sum(j_t_hip * f_t, -1) + np.sum(j_s_hip * f_s, -1)
-        tau[knee_i] = np.sum(j_s_knee * f_s, -1)
-        self.force_xz[0], self.force_xz[1] = f_t[0], f_s[0]
-        self.force_xz[2], self.force_xz[3] = f_t[1], f_s[1]
+        for leg, (ih, ik) in enumerate(self._legs):
+            e = self._leg(q[ih], q[ik], dq[ih], dq[ik])
+            h = self._leg(q_h[ih], q_h[ik], dq_h[ih], dq_h[ik])
+            ftx = K * (h[0] - e[0]) + B * (h[2] - e[2])
+            ftz = K * (h[1] - e[1]) + B * (h[3] - e[3])
+            fsx = K * (h[4] - e[4]) + B * (h[6] - e[6])
+            fsz = K * (h[5] - e[5]) + B * (h[7] - e[7])
+            tau[ih] = e[8] * ftx + e[9] * ftz + e[10] * fsx + e[11] * fsz
+            tau[ik] = e[12] * fsx + e[13] * fsz
+            self.force_xz[2 * leg] = (ftx, ftz)
+            self.force_xz[2 * leg + 1] = (fsx, fsz)
         self.force_n[:] = np.hypot(self.force_xz[:, 0], self.force_xz[:, 1])
         return tau
 

@@ -48,12 +48,16 @@ def com_accelerations(chain: Chain, data: mujoco.MjData) -> tuple[np.ndarray, np
     c = data.subtree_com[chain.model.body_rootid[ids]]
     cvel = data.cvel[ids]
     cacc = data.cacc[ids]
-    w, v = cvel[:, :3], cvel[:, 3:]
-    dw, dv = cacc[:, :3], cacc[:, 3:]
-    rc = r - c
-    v_r = v + np.cross(w, rc)
-    a = dv + np.cross(dw, rc) + np.cross(w, v_r)
-    return r, a, dw[:, 1]
+    # Planar model: every angular velocity is (0, w, 0), so w x p = (w p_z, 0, -w p_x).
+    w, dw = cvel[:, 1], cacc[:, 1]
+    rx, rz = r[:, 0] - c[:, 0], r[:, 2] - c[:, 2]
+    vx = cvel[:, 3] + w * rz
+    vz = cvel[:, 5] - w * rx
+    a = np.empty((ids.size, 3))
+    a[:, 0] = cacc[:, 3] + dw * rz + w * vz
+    a[:, 1] = 0.0
+    a[:, 2] = cacc[:, 5] - dw * rx - w * vx
+    return r, a, dw
 
 
 def zmp_multibody(chain: Chain, data: mujoco.MjData) -> float:
