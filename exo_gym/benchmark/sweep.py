@@ -153,10 +153,9 @@ def _iter_results(tasks: list[Task], executor: Any, workers: int,
     if isinstance(executor, cf.Executor):
         futures = {executor.submit(run_task, t): t for t in tasks}
         for fut in cf.as_completed(futures):
-            try:
-                yield fut.result()
-            except Exception as exc:
-                yield futures[fut], exc
+            # Read the exception without raising it: no chained tracebacks across episodes.
+            exc = fut.exception()
+            yield (futures[fut], exc) if isinstance(exc, Exception) else fut.result()
         return
     if executor == "local" and workers == 1:
         for t in tasks:
