@@ -23,9 +23,15 @@ keeping private state: a resumed study (same storage, a new sampler with the sam
 continues where it stopped, and workers sharing one RDB storage cooperate through it.
 Failed, pruned, running and waiting trials never enter the memory.
 
-Randomness: every variable of trial ``n`` draws from its own generator seeded with
-``(seed, n, crc32(name))``, so a sequential run is reproduced bit for bit by the same seed,
-including across an interruption between two trials.
+Randomness: every variable draws from its own generator seeded with
+``(seed, g, crc32(name))``, where ``g`` is the trial's improvisation index: its trial
+number minus the number of earlier trials marked interrupted (user attribute
+:data:`INTERRUPTED_ATTR`, set by :func:`exo_gym.tuning.studies.run_study` when the
+objective is stopped by ``KeyboardInterrupt``). A sequential run is therefore reproduced
+bit for bit by the same seed, also when it is interrupted between trials or by Ctrl-C
+inside one and then resumed. A trial killed without an exception stays ``RUNNING`` in the
+storage and uses up its number: the resumed run then continues from the same memory with
+fresh draws, valid but not bit-identical to an uninterrupted run.
 """
 
 from __future__ import annotations
@@ -49,7 +55,11 @@ from optuna.search_space import IntersectionSearchSpace
 from optuna.study import StudyDirection
 from optuna.trial import FrozenTrial, TrialState
 
-__all__ = ["HarmonySearchSampler"]
+__all__ = ["INTERRUPTED_ATTR", "HarmonySearchSampler"]
+
+#: User attribute (value ``True``) marking a failed trial as interrupted rather than failed
+#: by its objective; such trials do not advance the improvisation index.
+INTERRUPTED_ATTR = "interrupted"
 
 Variant = Literal["original", "improved"]
 CategoricalPitch = Literal["neighbour", "skip"]
@@ -81,15 +91,22 @@ class _Memory:
         self.seen: set[int] = set()
         self.members: dict[tuple[str, str], list[tuple[float, int, float]]] = {}
         self.updated_for: int | None = None
+        self.index = 0
 
     def update(self, study: optuna.Study, trial_number: int) -> None:
-        """Merge completed trials not seen yet; at most once per sampled trial."""
+        """Merge completed trials not seen yet and set ``index``; once per sampled trial."""
         if self.storage is not study._storage or self.study_id != study._study_id:
             self.__init__(self.hms)  # type: ignore[misc]
             self.storage, self.study_id = study._storage, study._study_id
         if self.updated_for == trial_number:
             return
         self.updated_for = trial_number
+        interrupted = sum(
+            1
+            for t in study.get_trials(deepcopy=False, states=(TrialState.FAIL,))
+            if t.number < trial_number and t.user_attrs.get(INTERRUPTED_ATTR) is True
+        )
+        self.index = trial_number - interrupted
         sign = 1.0 if study.direction == StudyDirection.MINIMIZE else -1.0
         for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)):
             if t.number in self.seen:
@@ -130,7 +147,8 @@ class HarmonySearchSampler(BaseSampler):
         ``variant="improved"`` the value at the first improvisation.
     variant : {"original", "improved"}
         ``"original"``: constant ``par`` and ``bw``. ``"improved"`` (Mahdavi 2007): with
-        ``g`` the improvisation index (trial number minus ``hms``, clipped to ``[0, G]``,
+        ``g`` the improvisation index minus ``hms`` (the index is the trial number, less
+        earlier interrupted trials; see the module notes), clipped to ``[0, G]``,
         ``G = n_iterations - hms``), ``PAR(g) = par + (par_final - par) g / G`` and
         ``bw(g) = bw exp(ln(bw_final / bw) g / G)``.
     n_iterations : int or None
@@ -221,13 +239,14 @@ class HarmonySearchSampler(BaseSampler):
         self._lock = threading.Lock()
 
     # ------------------------------------------------------------------ schedule
-    def schedule(self, trial_number: int) -> tuple[float, float]:
-        """PAR and bandwidth fraction used for trial ``trial_number``.
+    def schedule(self, index: int) -> tuple[float, float]:
+        """PAR and bandwidth fraction used at improvisation index ``index``.
 
         Parameters
         ----------
-        trial_number : int
-            The trial's number in the study (0-based).
+        index : int
+            The trial's improvisation index (0-based; its trial number when no earlier
+            trial was interrupted).
 
         Returns
         -------
@@ -238,7 +257,7 @@ class HarmonySearchSampler(BaseSampler):
         if self._n_iterations is None:
             return self._par, self._bw
         span = self._n_iterations - self._hms
-        frac = min(max(trial_number - self._hms, 0), span) / span
+        frac = min(max(index - self._hms, 0), span) / span
         par = self._par + (self._par_final - self._par) * frac
         bw = self._bw * math.exp(math.log(self._bw_final / self._bw) * frac)
         return par, bw
@@ -266,7 +285,7 @@ class HarmonySearchSampler(BaseSampler):
         with self._lock:
             self._memory.update(study, trial.number)
             return {
-                name: self._improvise(trial.number, name, dist)
+                name: self._improvise(self._memory.index, name, dist)
                 for name, dist in search_space.items()
             }
 
@@ -281,23 +300,23 @@ class HarmonySearchSampler(BaseSampler):
         self._raise_error_if_multi_objective(study)
         with self._lock:
             self._memory.update(study, trial.number)
-            return self._improvise(trial.number, param_name, param_distribution)
+            return self._improvise(self._memory.index, param_name, param_distribution)
 
     def reseed_rng(self) -> None:
-        """No-op: draws depend only on (seed, trial number, name), so threads never collide."""
+        """No-op: draws are keyed by (seed, improvisation index, name), not sampler state."""
 
     # ---------------------------------------------------------------- internals
-    def _rng(self, trial_number: int, name: str) -> np.random.Generator:
-        return np.random.default_rng([self._seed, trial_number, zlib.crc32(name.encode())])
+    def _rng(self, index: int, name: str) -> np.random.Generator:
+        return np.random.default_rng([self._seed, index, zlib.crc32(name.encode())])
 
-    def _improvise(self, trial_number: int, name: str, dist: BaseDistribution) -> Any:
-        rng = self._rng(trial_number, name)
+    def _improvise(self, index: int, name: str, dist: BaseDistribution) -> Any:
+        rng = self._rng(index, name)
         memory = self._memory.values(name, dist)
         if len(memory) < self._hms or rng.random() >= self._hmcr:
             internal = _uniform(rng, dist)
         else:
             internal = memory[int(rng.integers(len(memory)))]
-            par, bw = self.schedule(trial_number)
+            par, bw = self.schedule(index)
             if rng.random() < par:
                 internal = self._pitch_adjust(rng, dist, internal, bw)
         return dist.to_external_repr(internal)

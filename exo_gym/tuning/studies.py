@@ -14,10 +14,9 @@ from typing import Any, Literal
 import optuna
 from optuna.samplers import BaseSampler, RandomSampler, TPESampler
 from optuna.storages import BaseStorage
-from optuna.study import MaxTrialsCallback
-from optuna.trial import Trial, TrialState
+from optuna.trial import FrozenTrial, Trial, TrialState
 
-from exo_gym.tuning.harmony import HarmonySearchSampler
+from exo_gym.tuning.harmony import INTERRUPTED_ATTR, HarmonySearchSampler
 
 __all__ = ["SAMPLER_NAMES", "cmaes_available", "make_sampler", "run_study"]
 
@@ -68,6 +67,19 @@ def make_sampler(
     raise ValueError(f"sampler_name must be one of {SAMPLER_NAMES}, got {sampler_name!r}")
 
 
+def _marking_interrupts(objective: Callable[[Trial], float]) -> Callable[[Trial], float]:
+    """Wrap ``objective`` so a trial stopped by KeyboardInterrupt is marked interrupted."""
+
+    def wrapped(trial: Trial) -> float:
+        try:
+            return objective(trial)
+        except KeyboardInterrupt:
+            trial.set_user_attr(INTERRUPTED_ATTR, True)
+            raise
+
+    return wrapped
+
+
 def run_study(
     objective: Callable[[Trial], float],
     n_trials: int,
@@ -90,6 +102,9 @@ def run_study(
         Total trial budget of the study, >= 1. Finished trials already in ``storage``
         (complete, pruned or failed) count toward it, so calling ``run_study`` again with
         the same arguments after an interruption resumes and stops at the same total.
+        A trial stopped by ``KeyboardInterrupt`` is marked with the user attribute
+        ``INTERRUPTED_ATTR`` and does not count: it is run again on resume, and with
+        ``"harmony"`` the resumed study reproduces the uninterrupted one exactly.
     sampler_name : {"harmony", "tpe", "cmaes", "random"}
         See :func:`make_sampler`.
     seed : int
@@ -103,7 +118,8 @@ def run_study(
         Optimisation direction.
     sampler_kwargs : mapping or None
         Extra sampler constructor arguments. For ``"harmony"`` with
-        ``variant="improved"``, ``n_iterations`` defaults to ``n_trials``.
+        ``variant="improved"``, ``n_iterations`` defaults to ``n_trials``, so a resumed
+        study must be given the same ``n_trials`` to continue the same schedule.
     catch : tuple of exception types
         Exceptions of the objective that mark a trial failed instead of stopping the run.
 
@@ -126,13 +142,30 @@ def run_study(
         direction=direction,
         load_if_exists=True,
     )
-    remaining = n_trials - len(study.get_trials(deepcopy=False, states=FINISHED_STATES))
+    remaining = n_trials - _n_counted(study)
     if remaining > 0:
         study.optimize(
-            objective,
+            _marking_interrupts(objective),
             n_trials=remaining,
             catch=catch,
             # Stops this worker too when other workers on the same storage fill the budget.
-            callbacks=[MaxTrialsCallback(n_trials, states=FINISHED_STATES)],
+            callbacks=[_Budget(n_trials)],
         )
     return study
+
+
+def _n_counted(study: optuna.Study) -> int:
+    """Finished trials that count toward the budget (interrupted ones do not)."""
+    trials = study.get_trials(deepcopy=False, states=FINISHED_STATES)
+    return sum(1 for t in trials if t.user_attrs.get(INTERRUPTED_ATTR) is not True)
+
+
+class _Budget:
+    """Callback stopping the study once ``n_trials`` counted trials have finished."""
+
+    def __init__(self, n_trials: int) -> None:
+        self.n_trials = n_trials
+
+    def __call__(self, study: optuna.Study, trial: FrozenTrial) -> None:
+        if _n_counted(study) >= self.n_trials:
+            study.stop()
