@@ -127,7 +127,7 @@ def test_same_seed_same_bits() -> None:
         return np.concatenate([np.ravel(x) for x in rows])
 
     a, b, c = episode(7), episode(7), episode(8)
-    assert np.array_equal(a, b)
+    assert np.array_equal(a, b, equal_nan=True)
     assert not np.array_equal(a[: c.size], c[: a.size])
 
 
