@@ -243,3 +243,12 @@ def test_recording_overhead_is_small_next_to_an_env_step() -> None:
         rec.add(obs, act, info, diag, 0.0)
     per_step = (time.perf_counter() - start) / 2000
     assert per_step < 40e-6  # generous on a shared machine; typically ~10 us
+
+
+def test_zmp_metrics_skip_rows_without_a_margin() -> None:
+    margin = np.full(N, 0.03)
+    margin[-1] = np.nan  # diverged last step
+    margin[0] = -0.02
+    m = compute_metrics(make_record(zmp_margin=margin))
+    assert m["zmp_margin_min_mm"] == pytest.approx(-20.0)
+    assert m["zmp_outside_frac"] == pytest.approx(1 / (N - 1))

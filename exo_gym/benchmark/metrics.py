@@ -22,7 +22,7 @@ name                        unit    formula                                     
 ``interaction_peak_n``      N       ``max_{k,c} F_c``                                   lower
 ``zmp_margin_min_mm``       mm      ``1000 min_k margin``                               higher
 ``zmp_margin_mean_mm``      mm      ``1000 mean_k margin``                              higher
-``zmp_outside_frac``        1       ``mean_k [margin < 0]``                             lower
+``zmp_outside_frac``        1       ``mean_k [margin < 0]`` (ZMP metrics: finite rows)  lower
 ``fell``                    0/1     1 if ``info["fell"]`` ever true                     lower
 ``time_to_fall_s``          s       first ``t_k`` with ``fell``; NaN if not fallen      higher
 ``saturation_frac``         1       ``mean_{k,j} saturated``                            lower
@@ -295,9 +295,11 @@ def compute_metrics(record: EpisodeRecord) -> dict[str, float]:
     out["interaction_rms_n"] = _rms(cuff)
     out["interaction_peak_n"] = float(np.max(cuff)) if cuff.size else NAN
     margin = d["zmp_margin"].astype(float)
-    out["zmp_margin_min_mm"] = 1000.0 * float(margin.min()) if n else NAN
-    out["zmp_margin_mean_mm"] = 1000.0 * float(margin.mean()) if n else NAN
-    out["zmp_outside_frac"] = float(np.mean(margin < 0.0)) if n else NAN
+    # The env reports no margin (NaN) on a step where the simulation diverged.
+    margin = margin[np.isfinite(margin)]
+    out["zmp_margin_min_mm"] = 1000.0 * float(margin.min()) if margin.size else NAN
+    out["zmp_margin_mean_mm"] = 1000.0 * float(margin.mean()) if margin.size else NAN
+    out["zmp_outside_frac"] = float(np.mean(margin < 0.0)) if margin.size else NAN
     fell = np.asarray(d["fell"], dtype=bool)
     out["fell"] = float(fell.any())
     out["time_to_fall_s"] = float(t[np.argmax(fell)]) if fell.any() else NAN
