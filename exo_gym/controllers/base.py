@@ -150,7 +150,8 @@ class Controller:
             arr = arr[0]
         meas = self.parse(arr)
         tau = self._control(meas)
-        self.last_action = np.clip(tau, -self.torque_limits, self.torque_limits)
+        # np.minimum/np.maximum: same result as np.clip, several times faster on 7 values.
+        self.last_action = np.minimum(np.maximum(tau, -self.torque_limits), self.torque_limits)
         self._after_clip(meas, tau, self.last_action)
         self.step_count += 1
         action = self.last_action.copy()

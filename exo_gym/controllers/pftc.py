@@ -157,7 +157,9 @@ class PFTC(Controller):
             setattr(self, "_" + name, p.vec(name))
         self._r = p.p / p.q
         self._lam = float(p.lam)
-        self._gamma = 1.0 - np.exp(-2.0 * np.pi * getattr(p, "accel_filter_hz", 40.0) * self.dt)
+        self._gamma = 1.0 - np.exp(-2.0 * np.pi * p.accel_filter_hz * self.dt)
+        self._has_dead_zone = bool(np.any(self._dead_zone > 0.0))
+        self._has_sigma = bool(np.any(self._sigma > 0.0))
 
     def _reset_state(self) -> None:
         z = np.zeros(N_JOINTS)
@@ -215,18 +217,27 @@ class PFTC(Controller):
     def _integrate(self, tau_raw: np.ndarray) -> None:
         """Advance S1, int(xi3 v3 + v2), U_as and A^ by one control period."""
         dt = self.dt
-        run = np.ones(N_JOINTS, dtype=bool)
-        if self.params.anti_windup:
-            run = np.abs(tau_raw) <= self.torque_limits
         v3 = self.v3
-        self.s1 = np.where(run, self.s1 + dt * self._s2, self.s1)
-        self.i3 = np.where(run, self.i3 + dt * (self._xi3 * v3 + self.v2), self.i3)
-        self.u_as = np.where(run, self.u_as + dt * (self.a_hat + self._xi) * np.sign(v3),
-                             self.u_as)
         abs_v3 = np.abs(v3)
-        rate = np.where(abs_v3 >= self._dead_zone, abs_v3 / self._delta, 0.0)
-        rate = rate - self._sigma * (self.a_hat - self._a_hat0)
-        self.a_hat = np.where(run, self.a_hat + dt * rate, self.a_hat)
+        rate = abs_v3 / self._delta
+        if self._has_dead_zone:
+            rate = np.where(abs_v3 >= self._dead_zone, rate, 0.0)
+        if self._has_sigma:
+            rate = rate - self._sigma * (self.a_hat - self._a_hat0)
+        # Increments; a saturated joint's are zeroed (anti-windup).
+        d_s1 = dt * self._s2
+        d_i3 = dt * (self._xi3 * v3 + self.v2)
+        d_uas = dt * (self.a_hat + self._xi) * np.sign(v3)
+        d_a = dt * rate
+        if self.params.anti_windup:
+            hold = np.abs(tau_raw) > self.torque_limits
+            if hold.any():
+                for d in (d_s1, d_i3, d_uas, d_a):
+                    d[hold] = 0.0
+        self.s1 = self.s1 + d_s1
+        self.i3 = self.i3 + d_i3
+        self.u_as = self.u_as + d_uas
+        self.a_hat = self.a_hat + d_a
 
     def lyapunov(self) -> float:
         """Back-stepping part of V, (v1^2 + v2^2 + v3^2)/2, summed over joints."""
