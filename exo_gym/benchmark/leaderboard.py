@@ -134,8 +134,8 @@ def summarize(results: Any, n_resamples: int = 2000, seed: int = 0) -> Any:
     df["direction"] = df["metric"].map(DIRECTION)
     df["rank"] = np.nan
     ranked = ~df["oracle"]
-    for (_, metric), g in df[ranked].groupby(["scenario", "metric"]):
-        ascending = DIRECTION[metric] == "lower"
+    for group, g in df[ranked].groupby(["scenario", "metric"]):
+        ascending = DIRECTION[str(group[1])] == "lower"
         df.loc[g.index, "rank"] = g["mean"].rank(method="min", ascending=ascending)
     return df[cols]
 

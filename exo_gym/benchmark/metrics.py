@@ -209,12 +209,12 @@ def fdi_metrics(
     out = dict.fromkeys(keys, NAN)
     if detected is None:
         return out
-    any_flag = detected.any(axis=1)
+    any_flag: np.ndarray = np.asarray(detected, dtype=bool).any(axis=1)
     t_f = _first_onset(onsets)
     if np.isnan(t_f):
         out["fdi_false_alarm"] = float(any_flag.any())
         return out
-    post = t >= t_f
+    post = np.asarray(t >= t_f, dtype=bool)
     out["fdi_false_alarm"] = float(any_flag[~post].any())
     hits = np.flatnonzero(post & any_flag)
     out["fdi_missed"] = float(hits.size == 0)

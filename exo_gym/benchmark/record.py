@@ -45,6 +45,8 @@ class _Column:
     def allocate(self, value: Any, capacity: int) -> None:
         # Rows before the first non-None value keep the fill value (NaN, False or "").
         arr = np.asarray(value)
+        dtype: Any
+        fill: Any
         if arr.dtype.kind in "US":
             self.kind, dtype, fill = "str", object, ""
         elif arr.dtype.kind == "b":

@@ -201,7 +201,7 @@ class ResultStore:
         if trace is not None:
             (self.dir / TRACE_DIR).mkdir(exist_ok=True)
             buf = io.BytesIO()
-            np.savez_compressed(buf, **dict(trace))
+            np.savez_compressed(buf, **dict(trace))  # type: ignore[arg-type]
             name = f"{TRACE_DIR}/{key.id}.npz"
             _atomic_write(self.dir / name, buf.getvalue())
             body["trace"] = name

@@ -57,7 +57,7 @@ class SyntheticExoEnv(gym.Env):
         Encoder noise standard deviation (rad), >= 0; drawn from ``self.np_random``.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": []}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": []}  # type: ignore[misc]
     _TORQUE_LIMIT = 60.0
 
     def __init__(
