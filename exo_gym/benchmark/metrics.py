@@ -209,7 +209,7 @@ def fdi_metrics(
     out = dict.fromkeys(keys, NAN)
     if detected is None:
         return out
-    any_flag: np.ndarray = np.asarray(detected, dtype=bool).any(axis=1)
+    any_flag = np.asarray(np.asarray(detected, dtype=bool).any(axis=1))
     t_f = _first_onset(onsets)
     if np.isnan(t_f):
         out["fdi_false_alarm"] = float(any_flag.any())
