@@ -1,0 +1,238 @@
+"""``exo-gym perf``: speed measured against raw MuJoCo stepping in the same run.
+
+Every figure is reported as a ratio to the raw physics rate measured in the same
+process on the same compiled model, so the numbers hold on a noisy or loaded
+machine. Each measurement is the median of ``--repeats`` runs.
+
+Measured:
+
+1. raw physics: ``mj_step`` calls per second on the env's plant model;
+2. ``env.step`` per second (zero torque): nominal scenario, and the ``paper`` scenario;
+3. closed loop (``policy.predict`` + ``env.step``) per second for ctc, smc, pftc, aftc,
+   and the cost of one ``nominal.dynamics`` call;
+4. a sweep's episodes per second with 1 and with 2 workers.
+
+The ratio for (2) and (3) compares like with like: control steps per second times the
+physics steps per control step, over raw ``mj_step`` calls per second.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+TARGETS = {"env_nominal": 0.70, "closed_aftc": 0.35, "sweep_scaling": 1.8}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Register the options of ``exo-gym perf``."""
+    parser.add_argument("--out", default="results", help="directory for perf.md (default results)")
+    parser.add_argument("--repeats", type=int, default=5, help="repeats per measurement")
+    parser.add_argument("--steps", type=int, default=2000, help="control steps per measurement")
+    parser.add_argument("--episodes", type=int, default=4, help="episodes per sweep measurement")
+    parser.add_argument("--episode-s", type=float, default=2.0,
+                        help="episode length (s) in the sweep measurement")
+
+
+def _median_rate(fn: Callable[[], int], repeats: int) -> float:
+    """Median over repeats of (work units / seconds); ``fn`` returns its unit count."""
+    rates = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        n = fn()
+        rates.append(n / (time.perf_counter() - t0))
+    return float(statistics.median(rates))
+
+
+def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
+            episode_s: float = 2.0, progress: bool = True) -> dict[str, Any]:
+    """Run every measurement.
+
+    Parameters
+    ----------
+    repeats : int
+        Repeats per measurement (median reported), >= 1.
+    steps : int
+        Control steps per env/closed-loop measurement, >= 10.
+    episodes : int
+        Episodes per sweep measurement, >= 2.
+    episode_s : float
+        Episode length (s) for the sweep measurement, > 0.
+    progress : bool
+        Show a progress bar.
+
+    Returns
+    -------
+    dict
+        Rates (per second) and ratios, plus machine and version information.
+    """
+    if repeats < 1 or steps < 10 or episodes < 2 or episode_s <= 0:
+        raise ValueError("repeats >= 1, steps >= 10, episodes >= 2 and episode_s > 0 required")
+    import gymnasium as gym
+    import mujoco
+    from tqdm import tqdm
+
+    import exo_gym
+    from exo_gym import controllers
+    from exo_gym.benchmark.spec import PolicySpec
+    from exo_gym.benchmark.sweep import run_sweep
+
+    jobs = ["raw", "env_nominal", "env_paper", "dynamics", "ctc", "smc", "pftc", "aftc",
+            "sweep1", "sweep2"]
+    bar = tqdm(total=len(jobs), desc="perf", disable=not progress)
+    res: dict[str, Any] = {}
+
+    env = gym.make("ExoFault-v0", terminate_on_fall=False).unwrapped
+    env.reset(seed=0)
+    n_sub = env.config.n_substeps
+    m, d = env.physics.model, env.physics.data
+
+    def raw() -> int:
+        n = steps * n_sub
+        for _ in range(n):
+            mujoco.mj_step(m, d)
+        return n
+
+    res["raw_mj_step_per_s"] = _median_rate(raw, repeats)
+    bar.update()
+
+    def env_loop(e: Any) -> Callable[[], int]:
+        zero = np.zeros(7)
+
+        def run() -> int:
+            e.reset(seed=0)
+            for _ in range(steps):
+                e.step(zero)
+            return steps
+        return run
+
+    for key, scen in (("env_nominal", "nominal"), ("env_paper", "paper")):
+        e = gym.make("ExoFault-v0", scenario=scen, terminate_on_fall=False).unwrapped
+        res[f"{key}_per_s"] = _median_rate(env_loop(e), repeats)
+        bar.update()
+
+    q0, dq0, _ = env.reference.evaluate(0.3)
+
+    def dyn() -> int:
+        for _ in range(steps):
+            env.nominal.dynamics(q0, dq0, "right")
+        return steps
+
+    res["dynamics_us"] = 1e6 / _median_rate(dyn, repeats)
+    bar.update()
+
+    for name in ("ctc", "smc", "pftc", "aftc"):
+        e = gym.make("ExoFault-v0", scenario="nominal", terminate_on_fall=False).unwrapped
+        pol = controllers.make(name, e)
+
+        def loop(e: Any = e, pol: Any = pol) -> int:
+            obs, _ = e.reset(seed=0)
+            pol.reset(seed=0)
+            for _ in range(steps):
+                a, _ = pol.predict(obs)
+                obs, _, term, trunc, info = e.step(a)
+                pol.observe_info(info)
+                if term or trunc:
+                    obs, _ = e.reset(seed=0)
+                    pol.reset(seed=0)
+            return steps
+
+        res[f"closed_{name}_per_s"] = _median_rate(loop, repeats)
+        bar.update()
+
+    for w in (1, 2):
+        def sweep(w: int = w) -> int:
+            with tempfile.TemporaryDirectory() as tmp:
+                run_sweep([PolicySpec("ctc")], ["nominal"], range(episodes), tmp,
+                          env_kwargs={"duration": episode_s}, workers=w)
+            return episodes
+
+        res[f"sweep{w}_episodes_per_s"] = _median_rate(sweep, max(1, repeats // 2))
+        bar.update()
+    bar.close()
+
+    raw_per_ctrl = res["raw_mj_step_per_s"] / n_sub
+    res["n_substeps"] = n_sub
+    res["ratio"] = {
+        "env_nominal": res["env_nominal_per_s"] / raw_per_ctrl,
+        "env_paper": res["env_paper_per_s"] / raw_per_ctrl,
+        **{f"closed_{n}": res[f"closed_{n}_per_s"] / raw_per_ctrl
+           for n in ("ctc", "smc", "pftc", "aftc")},
+        "dynamics_vs_mj_step": res["dynamics_us"] * 1e-6 * res["raw_mj_step_per_s"],
+        "sweep_scaling": res["sweep2_episodes_per_s"] / res["sweep1_episodes_per_s"],
+    }
+    res["machine"] = {
+        "platform": platform.platform(), "processor": platform.processor() or platform.machine(),
+        "cpus": os.cpu_count(), "python": platform.python_version(),
+        "mujoco": mujoco.__version__, "numpy": np.__version__, "exo_gym": exo_gym.__version__,
+        "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+    }
+    return res
+
+
+def to_markdown(res: dict[str, Any], command: str) -> str:
+    """Render a measurement as the text of ``perf.md``."""
+    r, mach = res["ratio"], res["machine"]
+    raw_ctrl = res["raw_mj_step_per_s"] / res["n_substeps"]
+
+    def row(name: str, rate: float, ratio: float, target: float | None) -> str:
+        t = f"{target:.0%}" if target is not None else ""
+        ok = "" if target is None else ("met" if ratio >= target else "missed")
+        return f"| {name} | {rate:,.0f} | {ratio:.1%} | {t} | {ok} |"
+
+    lines = [
+        "# exo_gym performance",
+        "",
+        f"Command: `{command}`",
+        "",
+        f"Machine: {mach['platform']}, {mach['processor']}, {mach['cpus']} CPUs; "
+        f"Python {mach['python']}, MuJoCo {mach['mujoco']}, NumPy {mach['numpy']}, "
+        f"exo_gym {mach['exo_gym']}; {mach['date']}.",
+        "",
+        f"Raw physics: {res['raw_mj_step_per_s']:,.0f} `mj_step`/s; with "
+        f"{res['n_substeps']} physics steps per control step that is {raw_ctrl:,.0f} "
+        "control steps/s, the reference for the ratios below (medians of repeated runs).",
+        "",
+        "| measurement | per second | ratio to raw physics | target | |",
+        "|---|---:|---:|---:|---|",
+        row("env.step, nominal, zero torque", res["env_nominal_per_s"], r["env_nominal"],
+            TARGETS["env_nominal"]),
+        row("env.step, paper scenario", res["env_paper_per_s"], r["env_paper"], None),
+    ]
+    for n in ("ctc", "smc", "pftc", "aftc"):
+        tgt = TARGETS["closed_aftc"] if n == "aftc" else None
+        lines.append(row(f"closed loop {n}", res[f"closed_{n}_per_s"], r[f"closed_{n}"], tgt))
+    lines += [
+        "",
+        f"One `nominal.dynamics` call: {res['dynamics_us']:.1f} us "
+        f"({r['dynamics_vs_mj_step']:.2f} raw `mj_step` calls).",
+        "",
+        f"Sweep (ctc, nominal): {res['sweep1_episodes_per_s']:.2f} episodes/s with 1 worker, "
+        f"{res['sweep2_episodes_per_s']:.2f} with 2: scaling {r['sweep_scaling']:.2f}x "
+        f"(target {TARGETS['sweep_scaling']}x, "
+        f"{'met' if r['sweep_scaling'] >= TARGETS['sweep_scaling'] else 'missed'}).",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Entry point of ``exo-gym perf``."""
+    import sys
+
+    res = measure(args.repeats, args.steps, args.episodes, args.episode_s)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    text = to_markdown(res, "exo-gym " + " ".join(sys.argv[1:]))
+    (out / "perf.md").write_text(text)
+    print(text)
+    return 0
