@@ -1,12 +1,12 @@
 """Tests of the harmony search sampler, the search-space helpers and ``run_study``.
 
 Convergence budgets asserted here (default sampler settings unless stated, 2000 trials;
-measured over seeds 0-4 with at least a 5x margin on the worst seed):
+worst of seeds 0-4 measured in parentheses, random search at the same budget after it):
 
-* sphere 5-D on [-5.12, 5.12]^5: best < 1e-2 (measured worst 1.8e-3; random search > 0.5);
-* Rosenbrock 2-D on [-2.048, 2.048]^2: best < 2e-2 (measured worst 1.7e-3);
-* Rastrigin 5-D on [-5.12, 5.12]^5: best < 10 (measured worst 7.1; random search > 20);
-* improved variant (bw 0.1 -> 1e-3), sphere 5-D: best < 1e-3 (measured worst 3.6e-5).
+* sphere 5-D on [-5.12, 5.12]^5: best < 1e-2 (1.8e-3; random 1.3-4.4);
+* Rosenbrock 2-D on [-2.048, 2.048]^2: best < 2e-2 (1.7e-3; random 9.5e-3-9.4e-2);
+* Rastrigin 5-D on [-5.12, 5.12]^5: best < 10 (7.1, a local minimum; random 18-24);
+* improved variant (bw 0.1 -> 1e-3), sphere 5-D: best < 1e-3 (3.6e-5).
 """
 
 from __future__ import annotations

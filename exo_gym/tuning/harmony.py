@@ -88,6 +88,9 @@ class _Memory:
         self.hms = hms
         self.storage: object | None = None
         self.study_id: int | None = None
+        self._reset()
+
+    def _reset(self) -> None:
         self.seen: set[int] = set()
         self.members: dict[tuple[str, str], list[tuple[float, int, float]]] = {}
         self.updated_for: int | None = None
@@ -96,7 +99,7 @@ class _Memory:
     def update(self, study: optuna.Study, trial_number: int) -> None:
         """Merge completed trials not seen yet and set ``index``; once per sampled trial."""
         if self.storage is not study._storage or self.study_id != study._study_id:
-            self.__init__(self.hms)  # type: ignore[misc]
+            self._reset()  # another study: its trials make another memory
             self.storage, self.study_id = study._storage, study._study_id
         if self.updated_for == trial_number:
             return
@@ -180,9 +183,11 @@ class HarmonySearchSampler(BaseSampler):
 
     Only single-objective studies are supported; minimize and maximize both work.
 
-    Measured budgets (seed-averaged, default settings; see ``tests/test_harmony.py``):
-    sphere 5-D on [-5.12, 5.12]^5 reaches < 1e-2 within 2000 trials with the improved
-    variant, where random search stays above 1.
+    Measured budgets (2000 trials, worst of seeds 0-4; ``tests/test_harmony.py`` asserts
+    them with margin): sphere 5-D on [-5.12, 5.12]^5 reaches 1.8e-3 with the defaults and
+    3.6e-5 with ``variant="improved", bw=0.1``, where random search stays above 1.3;
+    Rosenbrock 2-D reaches 1.7e-3 (random 9.5e-3 at best); Rastrigin 5-D reaches 7.1
+    (random 18 at best).
     """
 
     def __init__(
