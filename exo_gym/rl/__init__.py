@@ -1,0 +1,31 @@
+"""Reinforcement-learning baselines for exo_gym: wrappers, training, and trained agents as policies.
+
+* :func:`load_policy` (``agent_dir_or_zip, env``) -> :class:`AgentPolicy`, the harness's
+  ``sb3:path`` policies (observation normalisation, agent-rate hold and residual
+  controller included).
+* :mod:`exo_gym.rl.wrappers`: unit-action torque maps (pure and residual), the action
+  hold, and domain randomisation over the ``tune`` suite.
+* :func:`exo_gym.rl.training.train`: resumable SB3 training (``baselines/train.py``).
+"""
+
+from __future__ import annotations
+
+from exo_gym.rl.config import AgentSpec, RunConfig, parse_entry, read_hyperparams
+from exo_gym.rl.policy import AgentPolicy, ObsNormalizer, load_policy, read_agent
+from exo_gym.rl.types import ALGORITHMS, Policy
+from exo_gym.rl.wrappers import (
+    ActionHold,
+    NormalizedTorque,
+    ResidualController,
+    TorqueMap,
+    TuneSuiteEnv,
+    check_disjoint,
+    hold_steps,
+    make_agent_env,
+)
+
+__all__ = [
+    "ALGORITHMS", "ActionHold", "AgentPolicy", "AgentSpec", "NormalizedTorque", "ObsNormalizer",
+    "Policy", "ResidualController", "RunConfig", "TorqueMap", "TuneSuiteEnv", "check_disjoint",
+    "hold_steps", "load_policy", "make_agent_env", "parse_entry", "read_agent", "read_hyperparams",
+]

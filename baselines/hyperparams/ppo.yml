@@ -1,0 +1,53 @@
+# PPO hyperparameters for ExoFault-v0 (zoo style: one entry per env id or variant).
+# Reserved keys (task and wrappers): n_timesteps (agent steps), policy, agent_hz, residual,
+# normalize (VecNormalize), env_kwargs, suite, n_envs; all others are PPO arguments.
+ExoFault-v0:
+  n_timesteps: 100000
+  policy: MlpPolicy
+  agent_hz: 100
+  residual: null
+  normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
+  env_kwargs: {duration: 10.0}
+  suite: tune
+  n_envs: 1
+  n_steps: 2048
+  batch_size: 64
+  n_epochs: 10
+  learning_rate: 3.0e-4
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  max_grad_norm: 0.5
+  policy_kwargs:
+    net_arch: {pi: [64, 64], vf: [64, 64]}
+    activation_fn: tanh
+    log_std_init: -0.5
+    ortho_init: true
+
+# The agent adds a correction bounded to +-10 % of the torque limits to the PFTC's torque;
+# the PFTC runs at the env's 1 kHz inside the wrapper. A small initial action spread keeps
+# early exploration from throwing the PFTC off balance.
+ExoFault-v0-residual:
+  n_timesteps: 100000
+  policy: MlpPolicy
+  agent_hz: 100
+  residual: {fraction: 0.1, controller: pftc}
+  normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
+  env_kwargs: {duration: 10.0}
+  suite: tune
+  n_envs: 1
+  n_steps: 2048
+  batch_size: 64
+  n_epochs: 10
+  learning_rate: 3.0e-4
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  max_grad_norm: 0.5
+  policy_kwargs:
+    net_arch: {pi: [64, 64], vf: [64, 64]}
+    activation_fn: tanh
+    log_std_init: -1.0
+    ortho_init: true

@@ -1,0 +1,249 @@
+"""A trained agent as a benchmark policy: :func:`load_policy` and :class:`AgentPolicy`.
+
+An agent directory (``baselines/agents/<name>/``) holds::
+
+    model.zip          SB3 model (weights only matter; optimiser state is inert)
+    obs_norm.json      observation normalisation statistics (absent: none)
+    config.yml         the exact hyperparameter entry (zoo style) it was trained with
+    training.json      algorithm, key, seed, budget, command, versions, evaluation
+
+:class:`AgentPolicy` is called on the env's own (1 kHz) observations and reproduces the
+training wrappers exactly: observation normalisation, the agent's action recomputed
+every ``k`` calls and held otherwise, the unit action mapped to torque (pure, or as a
+bounded correction of a model-based controller that runs on every call).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from exo_gym.joints import N_JOINTS
+from exo_gym.rl.config import AgentSpec, parse_entry, read_hyperparams
+from exo_gym.rl.types import algorithm_class
+from exo_gym.rl.wrappers import TorqueMap, hold_steps, make_controller
+
+MODEL_FILE = "model.zip"
+OBS_NORM_FILE = "obs_norm.json"
+CONFIG_FILE = "config.yml"
+TRAINING_FILE = "training.json"
+
+
+@dataclass(frozen=True)
+class ObsNormalizer:
+    """VecNormalize's observation transform: clip((obs - mean) / sqrt(var + eps), +-clip).
+
+    Attributes
+    ----------
+    mean, var : ndarray, shape (n_obs,)
+        Running statistics of the training observations.
+    clip_obs : float
+        Bound of the normalised observation.
+    epsilon : float
+        Variance floor.
+    """
+
+    mean: np.ndarray
+    var: np.ndarray
+    clip_obs: float
+    epsilon: float
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        """Normalised observation (same shape)."""
+        return np.clip((obs - self.mean) / np.sqrt(self.var + self.epsilon),
+                       -self.clip_obs, self.clip_obs)
+
+    @classmethod
+    def from_vecnormalize(cls, venv: Any) -> ObsNormalizer:
+        """Copy the statistics of an SB3 ``VecNormalize``."""
+        return cls(np.array(venv.obs_rms.mean, dtype=np.float64),
+                   np.array(venv.obs_rms.var, dtype=np.float64),
+                   float(venv.clip_obs), float(venv.epsilon))
+
+    def save(self, path: str | Path) -> None:
+        """Write as JSON (floats round-trip exactly)."""
+        data = {"mean": self.mean.tolist(), "var": self.var.tolist(),
+                "clip_obs": self.clip_obs, "epsilon": self.epsilon}
+        Path(path).write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
+
+    @classmethod
+    def load(cls, path: str | Path) -> ObsNormalizer:
+        """Read :meth:`save`'s JSON."""
+        d = json.loads(Path(path).read_text(encoding="utf-8"))
+        return cls(np.array(d["mean"], dtype=np.float64), np.array(d["var"], dtype=np.float64),
+                   float(d["clip_obs"]), float(d["epsilon"]))
+
+
+class AgentPolicy:
+    """An SB3 model plus its wrappers, in the benchmark's policy shape.
+
+    Parameters
+    ----------
+    model : stable_baselines3 BaseAlgorithm
+        Trained model with a [-1, 1]^7 action space.
+    spec : AgentSpec
+        Agent rate, residual settings (the rest is informative here).
+    env : gymnasium.Env
+        The env it will control (its ``unwrapped.dt``, ``torque_limits`` and, for a
+        residual agent, the controller's needs).
+    obs_norm : ObsNormalizer or None
+        Observation normalisation.
+    name : str
+        Display name.
+    training_budget : dict, optional
+        What the agent's training cost (see ``training.json``).
+    """
+
+    uses_ground_truth = False
+
+    def __init__(self, model: Any, spec: AgentSpec, env: Any, obs_norm: ObsNormalizer | None,
+                 name: str = "agent", training_budget: dict[str, Any] | None = None) -> None:
+        base = env.unwrapped
+        n_obs = int(np.prod(model.observation_space.shape))
+        if n_obs != int(np.prod(base.observation_space.shape)):
+            raise ValueError(f"model expects {n_obs} observations, env gives "
+                             f"{base.observation_space.shape}")
+        if tuple(model.action_space.shape) != (N_JOINTS,):
+            raise ValueError(f"model action space must be (7,), got {model.action_space.shape}")
+        self.model = model
+        self.spec = spec
+        self.name = name
+        self.training_budget = dict(training_budget or {})
+        self.obs_norm = obs_norm
+        self.k = hold_steps(float(base.dt), spec.agent_hz)
+        self.torque_map = TorqueMap(base.torque_limits, spec.residual_fraction)
+        self.controller = (make_controller(env, spec.controller, spec.controller_params)
+                           if spec.residual_fraction is not None else None)
+        self.reset()
+
+    def reset(self, seed: int | None = None) -> None:
+        """Forget the held action and reset the base controller."""
+        self._calls = 0
+        self._held = np.zeros(N_JOINTS, dtype=np.float32)
+        self._correction = np.zeros(N_JOINTS)
+        if self.controller is not None:
+            self.controller.reset(seed=seed)
+
+    def agent_action(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
+        """The model's unit action (7,) for one env observation (normalised here)."""
+        x = self.obs_norm(obs) if self.obs_norm is not None else obs
+        action, _ = self.model.predict(x, deterministic=deterministic)
+        return np.asarray(action).reshape(N_JOINTS)
+
+    def predict(self, obs: np.ndarray, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[np.ndarray, Any]:
+        """Joint torque (N m) for one env-rate observation.
+
+        Parameters
+        ----------
+        obs : ndarray, shape (n_obs,) or (1, n_obs)
+        state : Any
+            Passed through.
+        episode_start : bool or array of bool, optional
+            True resets first.
+        deterministic : bool
+            Use the policy's mean action (the benchmark always passes True).
+
+        Returns
+        -------
+        action : ndarray, shape (7,) (or (1, 7) for a batched observation), float64
+        state : Any
+        """
+        if episode_start is not None and bool(np.any(episode_start)):
+            self.reset()
+        arr = np.asarray(obs, dtype=np.float64)
+        batched = arr.ndim == 2
+        if batched:
+            if arr.shape[0] != 1:
+                raise ValueError(f"obs batch must hold one observation, got shape {arr.shape}")
+            arr = arr[0]
+        if self._calls % self.k == 0:
+            self._held = self.agent_action(arr, deterministic)
+        self._calls += 1
+        if self.controller is None:
+            tau = self.torque_map(self._held)
+        else:
+            base, _ = self.controller.predict(arr)
+            tau = self.torque_map(self._held, base)
+            self._correction = tau - base
+        return (tau[None, :] if batched else tau), state
+
+    def diagnostics(self) -> dict[str, Any]:
+        """Residual agents: the base controller's diagnostics and ``residual_torque_nm``."""
+        if self.controller is None:
+            return {}
+        out = dict(self.controller.diagnostics())
+        out["residual_torque_nm"] = self._correction.copy()
+        return out
+
+    def observe_info(self, info: dict[str, Any]) -> None:
+        """Ground truth is not used."""
+
+
+def _agent_files(path: Path) -> tuple[Path, Path]:
+    if path.is_dir():
+        return path / MODEL_FILE, path
+    if path.is_file() and path.suffix == ".zip":
+        return path, path.parent
+    raise ValueError(f"agent must be an agent directory or a model .zip, got {str(path)!r} "
+                     "(not found)")
+
+
+def read_agent(path: str | Path) -> tuple[AgentSpec, dict[str, Any], Path, Path]:
+    """Spec, training record, model file and directory of an agent.
+
+    Raises
+    ------
+    ValueError
+        If the directory lacks ``training.json`` or ``config.yml``.
+    """
+    model_path, directory = _agent_files(Path(path))
+    training_path, config_path = directory / TRAINING_FILE, directory / CONFIG_FILE
+    if not training_path.is_file() or not config_path.is_file():
+        raise ValueError(f"agent {str(directory)!r} needs {TRAINING_FILE} and {CONFIG_FILE} "
+                         "beside the model (see exo_gym.rl.policy)")
+    training = json.loads(training_path.read_text(encoding="utf-8"))
+    entry = read_hyperparams(config_path, training["key"])
+    run = parse_entry(training["algo"], training["key"], entry)
+    return run.spec, training, model_path, directory
+
+
+def load_policy(agent: str | Path, env: Any, **params: Any) -> AgentPolicy:
+    """Load a trained agent (with its wrappers) as a policy for the benchmark harness.
+
+    Parameters
+    ----------
+    agent : str or Path
+        Agent directory, or its ``model.zip`` (the other files are read beside it).
+    env : gymnasium.Env
+        The env the policy will control.
+    **params
+        None are accepted (the agent's configuration is fixed by its files).
+
+    Returns
+    -------
+    AgentPolicy
+        ``name`` is the directory's name; ``training_budget`` the recorded budget.
+
+    Raises
+    ------
+    ValueError
+        On a missing file, unknown parameters, or an agent that does not fit ``env``.
+    """
+    if params:
+        raise ValueError(f"load_policy takes no parameters, got {sorted(params)}")
+    import torch
+
+    torch.set_num_threads(1)
+    spec, training, model_path, directory = read_agent(agent)
+    if not model_path.is_file():
+        raise ValueError(f"agent model {str(model_path)!r} not found")
+    model = algorithm_class(spec.algo).load(str(model_path), device="cpu")
+    norm_path = directory / OBS_NORM_FILE
+    obs_norm = ObsNormalizer.load(norm_path) if norm_path.is_file() else None
+    return AgentPolicy(model, spec, env, obs_norm, name=directory.name,
+                       training_budget=training.get("budget"))
