@@ -299,3 +299,25 @@ def test_tiny_sac_pure_resumes_from_its_checkpoint(tmp_path: Path) -> None:
     assert out["policy"].diagnostics() == {}
     with pytest.raises(ValueError, match="no parameters"):
         load_policy(agent, gym.make("ExoFault-v0", duration=0.1), deterministic=False)
+
+
+def test_same_seed_same_agent(tmp_path: Path) -> None:
+    import torch
+
+    extra = ["--set", "n_steps=64", "--set", "batch_size=32", "--set", "n_epochs=1",
+             "--no-export"]
+    params = []
+    for sub in ("a", "b"):
+        d = tmp_path / sub
+        d.mkdir()
+        _tiny_run(d, "ppo", "ExoFault-v0", extra, 128)
+        from stable_baselines3 import PPO
+
+        model = PPO.load(d / "ppo_run" / "checkpoint" / "model.zip", device="cpu")
+        params.append({k: v.clone() for k, v in model.policy.state_dict().items()})
+    assert params[0].keys() == params[1].keys()
+    for key in params[0]:
+        assert torch.equal(params[0][key], params[1][key]), key
+    ev = [pd.read_csv(tmp_path / s / "ppo_run" / "eval.csv") for s in ("a", "b")]
+    pd.testing.assert_frame_equal(ev[0].drop(columns="wall_time_s"),
+                                  ev[1].drop(columns="wall_time_s"))
