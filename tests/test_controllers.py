@@ -416,3 +416,106 @@ def test_calibrate_and_store_thresholds(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="fault-free"):
         calibrate_thresholds(lambda: FakeEnv(duration=0.1, fault=bias_fault("hip_r", 5.0, 0.0)),
                              policy_factory, seeds=[0])
+
+
+# ============================================================== full environment
+def run_env(name: str, scenario: str, seed: int = 0, duration: float | None = None,
+            **params: object) -> dict:
+    """One ExoFault-v0 episode under a controller (true errors, torques, diagnostics)."""
+    import gymnasium as gym
+
+    import exo_gym  # noqa: F401  (registers the env)
+
+    kwargs: dict = {"scenario": scenario}
+    if duration is not None:
+        kwargs["duration"] = duration
+    env = gym.make("ExoFault-v0", **kwargs)
+    obs, info = env.reset(seed=seed)
+    pol = C.make(name, env, **params)
+    pol.reset(seed=seed)
+    t, err, tau, fault, diags, fell = [], [], [], [], [], False
+    done = False
+    while not done:
+        action, _ = pol.predict(obs)
+        obs, _, term, trunc, info = env.step(action)
+        pol.observe_info(info)
+        t.append(info["time"])
+        err.append(info["q_true"] - info["q_ref"])
+        tau.append(info["torque_command"])
+        fault.append(info["fault"]["torque_added"] - info["fault"]["torque_noise"])
+        diags.append(pol.diagnostics())
+        fell = fell or bool(info["fell"])
+        done = term or trunc
+    env.close()
+    return {"t": np.array(t), "e": np.array(err), "tau": np.array(tau),
+            "fault": np.array(fault), "diag": diags, "fell": fell, "truncated": bool(trunc)}
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_full_env_short_run_is_finite_with_one_model_call_per_step(name: str) -> None:
+    import gymnasium as gym
+
+    import exo_gym  # noqa: F401
+
+    env = gym.make("ExoFault-v0", scenario="nominal", duration=0.2)
+    nominal = env.unwrapped.nominal
+    calls = {"n": 0}
+    inner = nominal.dynamics
+
+    def counted(q: np.ndarray, dq: np.ndarray, stance: str) -> tuple[np.ndarray, np.ndarray]:
+        calls["n"] += 1
+        return inner(q, dq, stance)
+
+    pol = C.make(name, env)
+    nominal.dynamics = counted
+    try:
+        obs, _ = env.reset(seed=0)
+        pol.reset(seed=0)
+        for step in range(1, 101):
+            action, _ = pol.predict(obs)
+            assert np.isfinite(action).all()
+            obs, _, term, _, info = env.step(action)
+            pol.observe_info(info)
+            assert calls["n"] == step
+            if term:
+                break
+    finally:
+        nominal.dynamics = inner
+        env.close()
+
+
+@pytest.mark.slow
+def test_full_env_bias_fault_is_estimated_and_isolated() -> None:
+    onset, joint, bias = 3.0, "hip_r", 20.0          # envs/scenarios/hip_bias.yaml
+    r = run_env("aftc", "hip_bias", duration=4.0)
+    i = JOINT_INDEX[joint]
+    assert np.abs(r["fault"][r["t"] > onset + 0.01, i] - bias).max() < 1e-6
+    est = np.array([d["fault_torque_hat"] for d in r["diag"]])[:, i]
+    late = r["t"] >= onset + 0.3
+    assert np.all(np.abs(est[late] - bias) <= 0.1 * bias)
+    flags = np.array([d["fault_detected"] for d in r["diag"]])
+    assert not flags[r["t"] < onset].any()
+    assert r["diag"][-1]["isolated_joint"] == joint
+
+
+@pytest.mark.slow
+def test_full_env_nominal_scenario_raises_no_flag() -> None:
+    r = run_env("aftc", "nominal", duration=5.0)
+    assert not r["diag"][-1]["fault_detected"].any()
+    assert r["diag"][-1]["detection_time"] is None
+
+
+@pytest.mark.slow
+def test_full_env_paper_scenario_over_five_seeds() -> None:
+    onset = 3.0
+    rmse: dict[str, list[float]] = {n: [] for n in NAMES}
+    tv: dict[str, list[float]] = {n: [] for n in NAMES}
+    for seed in range(5):
+        for name in NAMES:
+            r = run_env(name, "paper", seed=seed)
+            assert r["truncated"] and not r["fell"], (name, seed)
+            post = r["t"] >= onset
+            rmse[name].append(float(np.sqrt(np.mean(r["e"][post] ** 2))))
+            tv[name].append(total_variation(r["tau"], 1e-3))
+    assert np.mean(rmse["aftc"]) < np.mean(rmse["pftc"]), rmse
+    assert np.mean(tv["smc"]) > np.mean(tv["pftc"]) and np.mean(tv["smc"]) > np.mean(tv["aftc"])

@@ -95,6 +95,7 @@ class AFTC(PFTC):
 
     name = "aftc"
     Params: ClassVar[type[ParamsBase]] = AFTCParams
+    params: AFTCParams
 
     def _setup(self) -> None:
         super()._setup()

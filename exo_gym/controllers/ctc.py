@@ -10,7 +10,7 @@ dynamics, Kp = omega_n^2 and Kd = 2 zeta omega_n.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -43,7 +43,8 @@ class CTC(Controller):
     """Computed-torque PD controller (``make("ctc", env)``)."""
 
     name = "ctc"
-    Params = CTCParams
+    Params: ClassVar[type[ParamsBase]] = CTCParams
+    params: CTCParams
 
     def _setup(self) -> None:
         wn = self.params.vec("omega_n")

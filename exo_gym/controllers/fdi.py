@@ -11,6 +11,8 @@ fault-free episodes of the scenario (same noise, same model uncertainty, same
 controller), take each joint's largest residual after the observer's warm-up, and
 multiply by a margin. :func:`store_thresholds` writes them into the ``aftc`` parameter
 set (``envs/params/aftc.yaml``, key ``fdi_threshold``), with their provenance.
+:func:`calibrate_scenario` does both for a fault-free scenario card of ExoFault-v0;
+from a shell: ``python -m exo_gym.controllers.fdi --scenario nominal --seeds 0 1 2``.
 """
 
 from __future__ import annotations
@@ -200,3 +202,62 @@ def store_thresholds(thresholds: np.ndarray, path: str | Path | None = None,
             **provenance}
     return write_param_file(target, {"fdi_threshold": [round(float(v), 4) for v in arr]},
                             {"fdi_threshold_provenance": prov})
+
+
+def calibrate_scenario(scenario: str = "nominal", seeds: Iterable[int] = (0, 1, 2),
+                       margin: float = 1.5, warmup_s: float = 0.5,
+                       duration: float | None = None, store: bool = True,
+                       **aftc_params: Any) -> np.ndarray:
+    """Calibrate the AFTC thresholds on a fault-free ExoFault-v0 scenario (and store them).
+
+    Parameters
+    ----------
+    scenario : str
+        A scenario card without faults (e.g. ``"nominal"``, or ``"noise_only"`` for the
+        paper's noise and uncertainty).
+    seeds, margin, warmup_s
+        As in :func:`calibrate_thresholds`.
+    duration : float, optional
+        Episode length (s); the card's by default.
+    store : bool
+        Write the result into ``envs/params/aftc.yaml`` with its provenance.
+    **aftc_params
+        Gains of the AFTC that will use the thresholds.
+
+    Returns
+    -------
+    ndarray, shape (7,)
+        Thresholds (N m).
+    """
+    import gymnasium as gym
+
+    import exo_gym  # noqa: F401  (registers ExoFault-v0)
+    from exo_gym.controllers import make
+
+    kwargs: dict[str, Any] = {"scenario": scenario}
+    if duration is not None:
+        kwargs["duration"] = duration
+    seeds = [int(s) for s in seeds]
+    thr = calibrate_thresholds(lambda: gym.make("ExoFault-v0", **kwargs),
+                               lambda env: make("aftc", env, **aftc_params),
+                               seeds, margin=margin, warmup_s=warmup_s)
+    if store:
+        store_thresholds(thr, scenario=scenario, seeds=seeds, margin=margin,
+                         warmup_s=warmup_s, duration_s=duration, aftc_params=aftc_params)
+    return thr
+
+
+if __name__ == "__main__":
+    import argparse
+
+    parser = argparse.ArgumentParser(description="Calibrate the AFTC detection thresholds.")
+    parser.add_argument("--scenario", default="nominal", help="fault-free scenario card")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--margin", type=float, default=1.5)
+    parser.add_argument("--warmup-s", type=float, default=0.5)
+    parser.add_argument("--duration", type=float, default=None)
+    parser.add_argument("--no-store", action="store_true", help="print only")
+    a = parser.parse_args()
+    result = calibrate_scenario(a.scenario, a.seeds, a.margin, a.warmup_s, a.duration,
+                                store=not a.no_store)
+    print(dict(zip(JOINT_NAMES, np.round(result, 3).tolist(), strict=True)))

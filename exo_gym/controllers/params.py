@@ -198,7 +198,8 @@ class ParamsBase:
         for f in fields(cls):
             if f.metadata.get("search") is not None:
                 space[f.name] = f.metadata["search"]
-        space.update(cls.coupled_search)
+        for key, dim in cls.coupled_search.items():
+            space[key] = dim
         return space
 
     @classmethod

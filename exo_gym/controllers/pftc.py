@@ -149,12 +149,14 @@ class PFTC(Controller):
 
     name = "pftc"
     Params: ClassVar[type[ParamsBase]] = PFTCParams
+    params: PFTCParams
 
     def _setup(self) -> None:
         p = self.params
-        for name in ("k1", "k2", "xi1", "xi2", "xi3", "xi", "delta", "a_hat0", "eps",
-                     "dead_zone", "sigma"):
-            setattr(self, "_" + name, p.vec(name))
+        self._k1, self._k2 = p.vec("k1"), p.vec("k2")
+        self._xi1, self._xi2, self._xi3, self._xi = (p.vec(n) for n in ("xi1", "xi2", "xi3", "xi"))
+        self._delta, self._a_hat0, self._eps = p.vec("delta"), p.vec("a_hat0"), p.vec("eps")
+        self._dead_zone, self._sigma = p.vec("dead_zone"), p.vec("sigma")
         self._r = p.p / p.q
         self._lam = float(p.lam)
         self._gamma = 1.0 - np.exp(-2.0 * np.pi * p.accel_filter_hz * self.dt)

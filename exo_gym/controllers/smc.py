@@ -61,7 +61,8 @@ class SMC(Controller):
     """Conventional sliding mode controller (``make("smc", env)``)."""
 
     name = "smc"
-    Params = SMCParams
+    Params: ClassVar[type[ParamsBase]] = SMCParams
+    params: SMCParams
 
     def _setup(self) -> None:
         self.lam = self.params.vec("lam")
@@ -136,6 +137,7 @@ class SMCOracle(SMC):
     name = "smc_oracle"
     uses_ground_truth = True
     Params: ClassVar[type[ParamsBase]] = SMCOracleParams
+    params: SMCOracleParams
 
     def _reset_state(self) -> None:
         super()._reset_state()
