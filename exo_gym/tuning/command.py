@@ -1,0 +1,368 @@
+"""``exo-gym tune``: tune a controller and its waist profile on the tune suite.
+
+Each trial suggests controller parameters and waist-profile offsets
+(:func:`exo_gym.tuning.objective.suggest_candidate`), runs a fixed set of tune-suite
+episodes through the benchmark sweep (local processes or Ray) and scores them with the
+objective of :mod:`exo_gym.tuning.objective`. The first trial of every study is the
+controller's code defaults with the default waist profile, so the study also holds the
+default's objective on exactly the same episodes. The Optuna storage is the record:
+rerunning the same command resumes the study up to ``--trials`` finished trials.
+
+Module level imports only the standard library, so ``exo-gym --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    import optuna
+
+    from exo_gym.tuning.objective import Candidate, ObjectiveWeights
+
+__all__ = ["TuningProblem", "add_arguments", "make_objective", "run", "select_episodes", "tune"]
+
+DEFAULT_ATTR = "default"
+"""User attribute marking the trial that evaluates the code defaults."""
+
+
+def select_episodes(suite: str, n_episodes: int, scenarios: list[str] | None = None
+                    ) -> tuple[tuple[str, int], ...]:
+    """The fixed ``(scenario, seed)`` episodes of a tuning study.
+
+    Episode ``i`` is scenario ``i mod S`` with seed ``i div S`` of the suite (``S``
+    scenarios), so the first ``S`` episodes cover every scenario once with the suite's
+    first seed before any scenario repeats.
+
+    Parameters
+    ----------
+    suite : str
+        Suite name or path (``exo_gym.faults.load_suite``).
+    n_episodes : int
+        Episodes per trial, 1 to ``S * n_seeds``.
+    scenarios : list of str, optional
+        Restrict to these scenarios of the suite (in this order).
+    """
+    from exo_gym.faults import load_suite
+
+    s = load_suite(suite)
+    names = [sc.name for sc in s.scenarios]
+    if scenarios:
+        unknown = [n for n in scenarios if n not in names]
+        if unknown:
+            raise ValueError(f"scenario(s) {unknown} are not in suite {s.name!r}: {names}")
+        names = list(scenarios)
+    total = len(names) * len(s.seeds)
+    if isinstance(n_episodes, bool) or not isinstance(n_episodes, int) or not (
+            1 <= n_episodes <= total):
+        raise ValueError(f"episodes per trial must be an integer in [1, {total}], "
+                         f"got {n_episodes!r}")
+    return tuple((names[i % len(names)], int(s.seeds[i // len(names)]))
+                 for i in range(n_episodes))
+
+
+@dataclass(frozen=True)
+class TuningProblem:
+    """The fixed episodes and weights every trial of a study is scored on.
+
+    Parameters
+    ----------
+    policy : str
+        Controller name.
+    episodes : tuple of (str, int)
+        ``(scenario, seed)`` pairs, the same for every trial.
+    env_kwargs : dict
+        ``gym.make`` keyword arguments shared by all episodes (``duration``...); each
+        candidate adds its ``waist_profile``.
+    grouping : {"shared", "kind", "joint"}
+    waist_bound : float
+        As :func:`exo_gym.tuning.objective.suggest_candidate`.
+    weights : ObjectiveWeights or None
+        None: the documented defaults.
+    env_id : str
+    """
+
+    policy: str
+    episodes: tuple[tuple[str, int], ...]
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    grouping: str = "kind"
+    waist_bound: float = 0.05
+    weights: ObjectiveWeights | None = None
+    env_id: str = "ExoFault-v0"
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-able identity of the problem (stored on the study, checked on resume)."""
+        from dataclasses import asdict
+
+        from exo_gym.tuning.objective import ObjectiveWeights
+
+        return {"policy": self.policy, "episodes": [list(e) for e in self.episodes],
+                "env_kwargs": dict(self.env_kwargs), "grouping": self.grouping,
+                "waist_bound": self.waist_bound, "env_id": self.env_id,
+                "weights": asdict(self.weights or ObjectiveWeights())}
+
+    def evaluate(self, candidate: Candidate, store_dir: str | Path, *, workers: int = 1,
+                 executor: str = "local", address: str | None = None) -> tuple[float, Any]:
+        """Run a candidate's episodes through the benchmark sweep and score them.
+
+        Episodes go to the result store ``store_dir`` (one per study), so a candidate
+        evaluated before (an interrupted trial, rerun on resume) reuses its episodes. The
+        controller is built from ``candidate.params`` over the code defaults
+        (``params_path=False``): a parameter file never leaks into the search.
+
+        Returns
+        -------
+        value : float
+            :func:`exo_gym.tuning.objective.objective_value` of the episodes.
+        metrics : pandas.DataFrame
+            The finished episodes (episodes that raised are absent and count as failures).
+        """
+        import pandas as pd
+
+        from exo_gym.benchmark import PolicySpec, load_results, run_sweep
+        from exo_gym.benchmark.sweep import plan
+        from exo_gym.tuning.objective import objective_value
+
+        spec = PolicySpec(self.policy, {**candidate.params, "params_path": False})
+        env_kwargs = {**self.env_kwargs, **candidate.env_overrides()}
+        by_seed: dict[int, list[str]] = {}
+        for scenario, seed in self.episodes:
+            by_seed.setdefault(int(seed), []).append(scenario)
+        frames = []
+        for seed, scenarios in by_seed.items():
+            try:
+                frames.append(run_sweep([spec], scenarios, [seed], store_dir,
+                                        env_kwargs=env_kwargs, env_id=self.env_id,
+                                        workers=workers, executor=executor, address=address))
+            except RuntimeError:
+                # Some episodes raised (a diverging candidate); the others are stored.
+                wanted = {t.key.id for t in plan([spec], scenarios, [seed], env_kwargs,
+                                                 self.env_id)}
+                df = load_results(store_dir)
+                frames.append(df[df["key_id"].isin(wanted)] if len(df) else df)
+        metrics = pd.concat(frames, ignore_index=True)
+        return objective_value(metrics, len(self.episodes), self.weights), metrics
+
+
+SUMMARY_METRICS: tuple[str, ...] = (
+    "rmse_deg", "rmse_post_fault_deg", "zmp_margin_min_mm", "effort_rms_nm",
+    "interaction_rms_n", "fell",
+)  # fmt: skip
+"""Metrics whose episode means every trial records as user attributes ``mean_<name>``."""
+
+
+def make_objective(problem: TuningProblem, store_dir: str | Path, *, workers: int = 1,
+                   executor: str = "local", address: str | None = None) -> Any:
+    """Optuna objective ``f(trial) -> float`` of a :class:`TuningProblem`.
+
+    Each trial records, as user attributes, its candidate (``controller_params``,
+    ``waist_profile``), ``n_failed`` episodes and the episode means of
+    :data:`SUMMARY_METRICS`.
+    """
+    import pandas as pd
+
+    from exo_gym.tuning.objective import suggest_candidate
+
+    def objective(trial: optuna.Trial) -> float:
+        candidate = suggest_candidate(trial, problem.policy, problem.grouping,
+                                      problem.waist_bound)
+        value, metrics = problem.evaluate(candidate, store_dir, workers=workers,
+                                          executor=executor, address=address)
+        trial.set_user_attr("n_failed", len(problem.episodes) - len(metrics))
+        for name in SUMMARY_METRICS:
+            if name in metrics and len(metrics):
+                mean = pd.to_numeric(metrics[name], errors="coerce").mean()
+                trial.set_user_attr(f"mean_{name}", None if pd.isna(mean) else float(mean))
+        return value
+
+    return objective
+
+
+def tune(problem: TuningProblem, n_trials: int, *, sampler: str = "harmony", seed: int = 0,
+         storage: str, study_name: str, store_dir: str | Path, workers: int = 1,
+         executor: str = "local", address: str | None = None,
+         progress: bool = False) -> optuna.Study:
+    """Create or resume a tuning study and run it to ``n_trials`` finished trials.
+
+    The code defaults are enqueued as the study's first trial (again on resume if that
+    trial was interrupted); with ``sampler="cmaes"`` they are also CMA-ES's initial mean.
+
+    Parameters
+    ----------
+    problem : TuningProblem
+    n_trials : int
+        Total trial budget (finished trials in the storage count, see ``run_study``).
+    sampler : {"harmony", "tpe", "cmaes", "random"}
+    seed : int
+        Sampler seed.
+    storage : str
+        Optuna storage URL.
+    study_name : str
+    store_dir : str or Path
+        Episode store of the study's trials.
+    workers, executor, address
+        Episode executor of each trial (``run_sweep``).
+    progress : bool
+        Show a progress bar over trials.
+
+    Returns
+    -------
+    optuna.Study
+
+    Raises
+    ------
+    ValueError
+        If the stored study was created for a different problem.
+    """
+    import optuna
+    from optuna.trial import TrialState
+
+    from exo_gym.tuning.objective import default_trial_params
+    from exo_gym.tuning.studies import _n_counted, run_study
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    identity = problem.describe()
+    study = optuna.create_study(storage=storage, study_name=study_name, load_if_exists=True)
+    stored = study.user_attrs.get("problem")
+    if stored is None:
+        study.set_user_attr("problem", identity)
+        study.set_user_attr("sampler", sampler)
+        study.set_user_attr("seed", seed)
+    elif stored != identity or study.user_attrs.get("sampler") != sampler:
+        raise ValueError(f"study {study_name!r} in {storage} was created for another problem "
+                         f"or sampler; pass another --study-name (stored: {stored}, "
+                         f"sampler {study.user_attrs.get('sampler')!r})")
+    defaults = default_trial_params(problem.policy, problem.grouping)
+    pending = study.get_trials(deepcopy=False, states=(TrialState.WAITING,
+                                                       TrialState.COMPLETE))
+    if not any(t.user_attrs.get(DEFAULT_ATTR) for t in pending):
+        study.enqueue_trial(defaults, user_attrs={DEFAULT_ATTR: True})
+    kwargs: dict[str, Any] = {}
+    if sampler == "cmaes":
+        kwargs = {"x0": {k: v for k, v in defaults.items() if not isinstance(v, str)},
+                  "warn_independent_sampling": False}
+    objective = make_objective(problem, store_dir, workers=workers, executor=executor,
+                               address=address)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=n_trials, initial=min(_n_counted(study), n_trials), unit="trial",
+                   desc=study_name)
+
+    best: list[float] = []
+
+    def counted(trial: optuna.Trial) -> float:
+        value = objective(trial)
+        best[:] = [min([value, *best])]
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(best=f"{best[0]:.3f}")
+        return value
+
+    try:
+        return run_study(counted, n_trials, sampler, seed, storage, study_name,
+                         sampler_kwargs=kwargs)
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Register the ``exo-gym tune`` options on ``parser``."""
+    parser.add_argument("--policy", required=True, help="controller name (ctc, smc, pftc, aftc)")
+    parser.add_argument("--suite", default="tune", help="suite name or path (default: tune)")
+    parser.add_argument("--trials", type=int, required=True,
+                        help="total trial budget of the study; rerunning resumes up to it")
+    parser.add_argument("--sampler", default="harmony",
+                        choices=("harmony", "tpe", "cmaes", "random"))
+    parser.add_argument("--seed", type=int, default=0, help="sampler seed (default 0)")
+    parser.add_argument("--out", default="runs/tuning",
+                        help="directory of the study database and episode stores")
+    parser.add_argument("--storage", default=None,
+                        help="Optuna storage URL (default: sqlite:///OUT/tuning.db)")
+    parser.add_argument("--study-name", default=None,
+                        help="study name (default: POLICY-SAMPLER-sSEED)")
+    parser.add_argument("--workers", type=int, default=1, help="parallel episodes per trial")
+    parser.add_argument("--executor", default="local", choices=("local", "ray"))
+    parser.add_argument("--address", default=None, help="Ray cluster address (ray only)")
+    parser.add_argument("--duration", type=float, default=5.0,
+                        help="episode length in s (default 5)")
+    parser.add_argument("--episodes-per-trial", type=int, default=4,
+                        help="fixed tune-suite episodes per trial (default 4)")
+    parser.add_argument("--scenario", action="append", default=None,
+                        help="restrict to this suite scenario (repeatable)")
+    parser.add_argument("--grouping", default="kind", choices=("shared", "kind", "joint"),
+                        help="per-joint gains: one shared value, one per joint kind "
+                             "(waist/hip/knee/ankle, default) or one per joint")
+    parser.add_argument("--waist-bound", type=float, default=0.05,
+                        help="half-width (rad) of the waist-coefficient offsets (default 0.05)")
+    parser.add_argument("--write-params", action="store_true",
+                        help="write the best trial to PARAMS_DIR/POLICY.yaml")
+    parser.add_argument("--params-dir", default=None,
+                        help="directory of parameter files (default: the package's envs/params)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def command_line(args: argparse.Namespace) -> str:
+    """The exact, fully explicit command that reproduces ``args``."""
+    parts = ["exo-gym", "tune", "--policy", args.policy, "--suite", args.suite,
+             "--trials", str(args.trials), "--sampler", args.sampler, "--seed", str(args.seed),
+             "--out", str(args.out), "--study-name", study_name_of(args),
+             "--duration", repr(args.duration),
+             "--episodes-per-trial", str(args.episodes_per_trial),
+             "--grouping", args.grouping, "--waist-bound", repr(args.waist_bound),
+             "--workers", str(args.workers), "--executor", args.executor]
+    if args.storage:
+        parts += ["--storage", args.storage]
+    if args.address:
+        parts += ["--address", args.address]
+    for name in args.scenario or ():
+        parts += ["--scenario", name]
+    if args.write_params:
+        parts.append("--write-params")
+    if args.params_dir:
+        parts += ["--params-dir", str(args.params_dir)]
+    return shlex.join(parts)
+
+
+def study_name_of(args: argparse.Namespace) -> str:
+    """``--study-name`` or its default ``POLICY-SAMPLER-sSEED``."""
+    return args.study_name or f"{args.policy}-{args.sampler}-s{args.seed}"
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``exo-gym tune``; returns the exit code."""
+    from exo_gym.controllers import available
+    from exo_gym.tuning.report import trial_summary, write_tuned_params
+
+    if args.policy not in available():
+        raise ValueError(f"--policy must be one of {', '.join(available())}, got {args.policy!r}")
+    if not args.duration > 0:
+        raise ValueError(f"--duration must be > 0 s, got {args.duration!r}")
+    if args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers!r}")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    storage = args.storage or f"sqlite:///{out / 'tuning.db'}"
+    name = study_name_of(args)
+    problem = TuningProblem(
+        args.policy, select_episodes(args.suite, args.episodes_per_trial, args.scenario),
+        {"duration": float(args.duration)}, args.grouping, float(args.waist_bound))
+    study = tune(problem, args.trials, sampler=args.sampler, seed=args.seed, storage=storage,
+                 study_name=name, store_dir=out / "episodes" / name, workers=args.workers,
+                 executor=args.executor, address=args.address, progress=not args.no_progress)
+    summary = trial_summary(study)
+    print(f"{name}: {summary['trials']} trials, best {summary['objective']:.4f} "
+          f"(trial {summary['best_trial']}), defaults {summary['default_objective']}")
+    if args.write_params:
+        path = write_tuned_params(study, command_line(args), args.params_dir, storage=storage,
+                                  suite=args.suite)
+        print(f"wrote {path}")
+    sys.stdout.flush()
+    return 0

@@ -1,0 +1,397 @@
+"""Tuning objective and search-space adapter: controller parameters and waist profile.
+
+Objective
+---------
+Per episode, from the benchmark metrics (:mod:`exo_gym.benchmark.metrics`)::
+
+    J_e = rmse / 1 deg + post / 1 deg
+          + w_zmp * clip(zmp_target - zmp_margin_min_mm, 0, 2 zmp_target) / zmp_target
+          + w_effort * effort_rms_nm / 50 N m + w_interaction * interaction_rms_n / 50 N
+          + fell * (w_fall + w_fall_time * (1 - t_fall / T))
+
+with ``rmse = rmse_deg``, ``post = rmse_post_fault_deg`` (``rmse_deg`` when the episode
+saw no fault, so every episode carries two tracking terms), both capped at ``cap_deg``,
+the effort and interaction ratios capped at ``cap_ratio``, ``T`` the episode length and
+``t_fall`` the time of the fall. The trial's objective is the mean of ``J_e`` over its
+episodes (lower is better). Why these numbers (:class:`ObjectiveWeights`):
+
+* 1 deg of RMS tracking error is the unit; the post-fault error counts once more, since
+  fault tolerance is what the benchmark ranks.
+* The ZMP term is zero while the smallest margin keeps ``zmp_target`` (50 mm, about a
+  third of the foot's half-length) and grows to ``2 w_zmp`` at ``-zmp_target``: losing the
+  whole 50 mm reserve costs as much as 2 deg of tracking (``w_zmp = 2``).
+* 50 N m RMS torque and 50 N RMS cuff force each cost ``0.5``: they regularise the
+  gains (high-gain chattering solutions) without outweighing a degree of tracking.
+* A fall costs ``w_fall = 10`` (more than any plausible gain in the other terms) plus up
+  to ``w_fall_time = 10`` more the earlier it happens, so that among falling candidates
+  the one that stays up longer is better: the search gets a slope while it is still in
+  the falling region.
+* An episode that raised (non-finite torque from a diverging candidate) costs
+  :meth:`ObjectiveWeights.failure_value`, the largest value a finished episode can take.
+
+Search space
+------------
+Built from each controller's ``Params.search_space()`` (:mod:`exo_gym.controllers.params`):
+
+* per-joint parameters are tuned per joint kind by default (``grouping="kind"``: one
+  value each for waist, hip, knee and ankle, both legs alike, since the gait is
+  symmetric), or as one shared scalar (``"shared"``) or per joint (``"joint"``); the
+  Optuna names are ``"<param>.<group>"``;
+* coupled ``("p", "q")`` keys use :func:`~exo_gym.tuning.spaces.suggest_odd_ratio`
+  (p, q odd, 1 < p/q < 2); ``lam`` uses :func:`~exo_gym.tuning.spaces.suggest_above`
+  with the floor ``p/q``, so ``lam > p/q`` holds by construction;
+* every controller also tunes the same waist-trajectory dimensions: offsets
+  ``waist.c<i>`` in ``[-waist_bound, waist_bound]`` rad added to the default Fourier
+  coefficients of :class:`exo_gym.gait.WaistProfile` (passed to the env as
+  ``waist_profile``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+import optuna
+
+from exo_gym.joints import JOINT_NAMES, KIND
+from exo_gym.tuning.spaces import odd_ratio_pairs, suggest_above, suggest_odd_ratio
+
+__all__ = [
+    "GROUPINGS",
+    "Candidate",
+    "ObjectiveWeights",
+    "candidate_from_attrs",
+    "default_trial_params",
+    "episode_objective",
+    "joint_groups",
+    "objective_value",
+    "suggest_candidate",
+    "waist_names",
+]
+
+GROUPINGS: tuple[str, ...] = ("shared", "kind", "joint")
+ABOVE_RATIO: dict[str, tuple[str, str]] = {"lam": ("p", "q")}
+"""Parameters that must exceed the ratio of a coupled pair (lam > p/q)."""
+WAIST_PREFIX = "waist.c"
+
+
+@dataclass(frozen=True)
+class ObjectiveWeights:
+    """Weights and normalisations of the tuning objective (see the module docstring).
+
+    Parameters
+    ----------
+    w_zmp : float
+        Weight of the ZMP-margin shortfall, per ``zmp_target_mm`` of shortfall.
+    zmp_target_mm : float
+        Margin (mm) below which the ZMP term starts, > 0.
+    w_effort, effort_scale_nm : float
+        Weight per ``effort_scale_nm`` (N m) of RMS torque command.
+    w_interaction, interaction_scale_n : float
+        Weight per ``interaction_scale_n`` (N) of RMS cuff force.
+    w_fall, w_fall_time : float
+        Fall penalty, and its extra for falling at the start rather than at the end.
+    cap_deg : float
+        Cap (deg) of each tracking term, so a diverging episode stays bounded.
+    cap_ratio : float
+        Cap of the effort and interaction ratios.
+    """
+
+    w_zmp: float = 2.0
+    zmp_target_mm: float = 50.0
+    w_effort: float = 0.5
+    effort_scale_nm: float = 50.0
+    w_interaction: float = 0.5
+    interaction_scale_n: float = 50.0
+    w_fall: float = 10.0
+    w_fall_time: float = 10.0
+    cap_deg: float = 45.0
+    cap_ratio: float = 10.0
+
+    def __post_init__(self) -> None:
+        for name, value in asdict(self).items():
+            positive = name in ("zmp_target_mm", "effort_scale_nm", "interaction_scale_n",
+                                "cap_deg", "cap_ratio")
+            if not math.isfinite(value) or value < 0 or (positive and value == 0):
+                rule = "> 0" if positive else ">= 0"
+                raise ValueError(f"ObjectiveWeights.{name} must be finite and {rule}, "
+                                 f"got {value!r}")
+
+    def failure_value(self) -> float:
+        """Objective of an episode that raised: every term at its cap, fall at t = 0."""
+        return (2.0 * self.cap_deg + 2.0 * self.w_zmp
+                + (self.w_effort + self.w_interaction) * self.cap_ratio
+                + self.w_fall + self.w_fall_time)
+
+
+def _column(df: Any, name: str, fill: float) -> np.ndarray:
+    if name not in df:
+        return np.full(len(df), fill)
+    return np.asarray(df[name], dtype=float)
+
+
+def episode_objective(metrics: Any, weights: ObjectiveWeights | None = None) -> np.ndarray:
+    """Objective ``J_e`` of each episode (module docstring formula).
+
+    Parameters
+    ----------
+    metrics : pandas.DataFrame or mapping of str to array
+        Rows are episodes; columns ``rmse_deg``, ``rmse_post_fault_deg``,
+        ``zmp_margin_min_mm``, ``effort_rms_nm``, ``interaction_rms_n``, ``fell``,
+        ``time_to_fall_s`` and the episode length, ``duration_s`` or ``n_steps`` and ``dt``.
+        NaN tracking, effort or ZMP values count at their caps; a NaN interaction force
+        (interaction disabled) counts as zero.
+    weights : ObjectiveWeights, optional
+
+    Returns
+    -------
+    ndarray, shape (n_episodes,)
+        Dimensionless objective per episode.
+    """
+    w = weights or ObjectiveWeights()
+    rmse = _column(metrics, "rmse_deg", math.nan)
+    post = _column(metrics, "rmse_post_fault_deg", math.nan)
+    post = np.where(np.isfinite(post), post, rmse)
+    track = (np.minimum(np.nan_to_num(rmse, nan=w.cap_deg), w.cap_deg)
+             + np.minimum(np.nan_to_num(post, nan=w.cap_deg), w.cap_deg))
+    shortfall = w.zmp_target_mm - _column(metrics, "zmp_margin_min_mm", math.nan)
+    shortfall = np.nan_to_num(shortfall, nan=2.0 * w.zmp_target_mm)
+    zmp = w.w_zmp * np.clip(shortfall, 0.0, 2.0 * w.zmp_target_mm) / w.zmp_target_mm
+    effort = np.nan_to_num(_column(metrics, "effort_rms_nm", math.nan) / w.effort_scale_nm,
+                           nan=w.cap_ratio)
+    inter = np.nan_to_num(_column(metrics, "interaction_rms_n", 0.0) / w.interaction_scale_n,
+                          nan=0.0)
+    regular = (w.w_effort * np.minimum(effort, w.cap_ratio)
+               + w.w_interaction * np.minimum(inter, w.cap_ratio))
+    if "duration_s" in metrics:
+        duration = _column(metrics, "duration_s", math.nan)
+    else:
+        duration = _column(metrics, "n_steps", math.nan) * _column(metrics, "dt", math.nan)
+    fell = np.nan_to_num(_column(metrics, "fell", 1.0), nan=1.0) > 0.5
+    t_fall = np.nan_to_num(_column(metrics, "time_to_fall_s", 0.0), nan=0.0)
+    early = np.clip(1.0 - t_fall / np.where(duration > 0, duration, math.inf), 0.0, 1.0)
+    early = np.nan_to_num(early, nan=1.0)
+    fall = np.where(fell, w.w_fall + w.w_fall_time * early, 0.0)
+    return np.asarray(track + zmp + regular + fall, dtype=float)
+
+
+def objective_value(metrics: Any, n_expected: int, weights: ObjectiveWeights | None = None
+                    ) -> float:
+    """Mean episode objective of a trial; missing (failed) episodes count as failures.
+
+    Parameters
+    ----------
+    metrics : pandas.DataFrame
+        The trial's finished episodes (see :func:`episode_objective`).
+    n_expected : int
+        Episodes the trial should have, >= len(metrics); the missing ones raised and
+        count :meth:`ObjectiveWeights.failure_value` each.
+    weights : ObjectiveWeights, optional
+
+    Returns
+    -------
+    float
+    """
+    w = weights or ObjectiveWeights()
+    per_episode = episode_objective(metrics, w)
+    if n_expected < max(1, per_episode.size):
+        raise ValueError(f"n_expected must be >= max(1, number of episodes) = "
+                         f"{max(1, per_episode.size)}, got {n_expected!r}")
+    n_failed = n_expected - per_episode.size
+    return float((per_episode.sum() + n_failed * w.failure_value()) / n_expected)
+
+
+def joint_groups(grouping: str) -> dict[str, tuple[str, ...]]:
+    """Group label -> joints (canonical order) that share one tuned value.
+
+    Parameters
+    ----------
+    grouping : {"shared", "kind", "joint"}
+        ``"shared"``: one group ``"all"``; ``"kind"``: waist, hip, knee, ankle;
+        ``"joint"``: one group per joint.
+    """
+    if grouping == "shared":
+        return {"all": tuple(JOINT_NAMES)}
+    if grouping == "kind":
+        groups: dict[str, list[str]] = {}
+        for name in JOINT_NAMES:
+            groups.setdefault(KIND[name], []).append(name)
+        return {k: tuple(v) for k, v in groups.items()}
+    if grouping == "joint":
+        return {name: (name,) for name in JOINT_NAMES}
+    raise ValueError(f"grouping must be one of {GROUPINGS}, got {grouping!r}")
+
+
+def waist_names(n_coefficients: int) -> list[str]:
+    """Optuna names of the waist-coefficient offsets (``waist.c0`` ...)."""
+    return [f"{WAIST_PREFIX}{i}" for i in range(n_coefficients)]
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One point of the search: controller parameters and the env's waist profile.
+
+    Parameters
+    ----------
+    params : dict
+        Controller ``Params`` field -> value (per-joint fields as 7-lists, canonical order).
+    waist_profile : tuple of float
+        Waist Fourier coefficients (rad), the env's ``waist_profile``.
+    """
+
+    params: dict[str, Any]
+    waist_profile: tuple[float, ...]
+
+    def env_overrides(self) -> dict[str, Any]:
+        """The env keyword arguments this candidate sets."""
+        return {"waist_profile": list(self.waist_profile)}
+
+
+def _space(policy: str) -> tuple[type[Any], dict[Any, Any]]:
+    from exo_gym.controllers import controller_class
+
+    params_cls = controller_class(policy).Params
+    return params_cls, params_cls.search_space()
+
+
+def _ratio_choices(dim: Any) -> list[tuple[int, int]]:
+    return sorted((tuple(int(v) for v in c) for c in dim.choices), key=lambda pq: pq[0] / pq[1])
+
+
+def _suggest_pair(trial: optuna.Trial, names: tuple[str, str], dim: Any) -> tuple[int, int]:
+    declared = _ratio_choices(dim)
+    max_odd = max(max(pq) for pq in declared)
+    if declared == odd_ratio_pairs(1.0, 2.0, max_odd):
+        return suggest_odd_ratio(trial, names[0], names[1], 1.0, 2.0, max_odd)
+    # The controller restricts the pairs further: a categorical over its list, same label.
+    label = trial.suggest_categorical("/".join(names), [f"{p}/{q}" for p, q in declared])
+    p, q = (int(v) for v in str(label).split("/"))
+    trial.set_user_attr(names[0], p)
+    trial.set_user_attr(names[1], q)
+    return p, q
+
+
+def _above_offsets(dim: Any, ratios: Sequence[float]) -> tuple[float, float]:
+    """Offset range keeping ``floor + offset`` inside the declared box for every floor."""
+    top = max(ratios)
+    low = max(dim.low - top, 0.02 * (dim.high - dim.low))
+    high = dim.high - top
+    if not high > low:
+        raise ValueError(f"search bounds [{dim.low}, {dim.high}] leave no room above p/q <= {top}")
+    return low, high
+
+
+def suggest_candidate(trial: optuna.Trial, policy: str, grouping: str = "kind",
+                      waist_bound: float = 0.05) -> Candidate:
+    """Suggest controller parameters and waist profile on an Optuna trial.
+
+    Parameters
+    ----------
+    trial : optuna.Trial
+    policy : str
+        Controller name (``exo_gym.controllers.available()``).
+    grouping : {"shared", "kind", "joint"}
+        How per-joint parameters share values (:func:`joint_groups`).
+    waist_bound : float
+        Half-width (rad) of the offsets around the default waist coefficients, in (0, 0.2].
+
+    Returns
+    -------
+    Candidate
+        Also stored on the trial as user attributes ``controller_params`` and
+        ``waist_profile``.
+    """
+    from exo_gym.gait import WaistProfile
+
+    if not (isinstance(waist_bound, int | float) and 0 < waist_bound <= 0.2):
+        raise ValueError(f"waist_bound must be in (0, 0.2] rad, got {waist_bound!r}")
+    groups = joint_groups(grouping)
+    params_cls, space = _space(policy)
+    values: dict[str, Any] = {}
+    ratio = None
+    for key, dim in space.items():
+        if isinstance(key, tuple):
+            p, q = _suggest_pair(trial, key, dim)
+            values.update({key[0]: p, key[1]: q})
+            ratio = (p / q, [a / b for a, b in _ratio_choices(dim)])
+    for key, dim in space.items():
+        if isinstance(key, tuple):
+            continue
+        if dim.choices is not None:
+            values[key] = trial.suggest_categorical(key, list(dim.choices))
+        elif key in ABOVE_RATIO and ratio is not None:
+            lo, hi = _above_offsets(dim, ratio[1])
+            values[key] = suggest_above(trial, key, ratio[0], lo, hi, log=False)
+        elif dim.per_joint:
+            vec = [0.0] * len(JOINT_NAMES)
+            for label, joints in groups.items():
+                v = trial.suggest_float(f"{key}.{label}", dim.low, dim.high, log=dim.log)
+                for j in joints:
+                    vec[JOINT_NAMES.index(j)] = v
+            values[key] = vec
+        else:
+            values[key] = trial.suggest_float(key, dim.low, dim.high, log=dim.log)
+    params_cls.from_mapping(values, source="search space")  # validates the constraints
+    base = WaistProfile.default().to_list()
+    waist = tuple(c + trial.suggest_float(n, -waist_bound, waist_bound)
+                  for c, n in zip(base, waist_names(len(base)), strict=True))
+    WaistProfile(waist)  # validates the profile
+    trial.set_user_attr("controller_params", values)
+    trial.set_user_attr("waist_profile", list(waist))
+    return Candidate(values, waist)
+
+
+def default_trial_params(policy: str, grouping: str = "kind") -> dict[str, Any]:
+    """Optuna parameter values that reproduce the controller's code defaults.
+
+    For :meth:`optuna.Study.enqueue_trial`; the waist offsets are 0 (default profile).
+    Per-joint defaults that differ within a group take the group's first joint's value;
+    values outside the search box are clipped into it.
+
+    Returns
+    -------
+    dict of str to float or str
+    """
+    from exo_gym.gait import WaistProfile
+
+    params_cls, space = _space(policy)
+    default = params_cls()
+    out: dict[str, Any] = {}
+    ratio = None
+    for key, dim in space.items():
+        if isinstance(key, tuple):
+            p, q = (int(getattr(default, k)) for k in key)
+            out["/".join(key)] = f"{p}/{q}"
+            ratio = (p / q, [a / b for a, b in _ratio_choices(dim)])
+    for key, dim in space.items():
+        if isinstance(key, tuple):
+            continue
+        if dim.choices is not None:
+            out[key] = getattr(default, key)
+        elif key in ABOVE_RATIO and ratio is not None:
+            lo, hi = _above_offsets(dim, ratio[1])
+            out[f"{key}_offset"] = float(np.clip(float(getattr(default, key)) - ratio[0], lo, hi))
+        elif dim.per_joint:
+            vec = default.vec(key)
+            for label, joints in joint_groups(grouping).items():
+                v = float(vec[JOINT_NAMES.index(joints[0])])
+                out[f"{key}.{label}"] = float(np.clip(v, dim.low, dim.high))
+        else:
+            out[key] = float(np.clip(float(getattr(default, key)), dim.low, dim.high))
+    for name in waist_names(len(WaistProfile.default().to_list())):
+        out[name] = 0.0
+    return out
+
+
+def candidate_from_attrs(user_attrs: Mapping[str, Any]) -> Candidate:
+    """The candidate a finished trial evaluated, from its user attributes."""
+    try:
+        return Candidate(dict(user_attrs["controller_params"]),
+                         tuple(float(v) for v in user_attrs["waist_profile"]))
+    except KeyError as exc:
+        raise ValueError(f"trial has no {exc.args[0]!r} user attribute: not a tuning trial"
+                         ) from None
+
