@@ -60,8 +60,8 @@ class PFTCParams(ParamsBase):
     """Parameters of the adaptive back-stepping NFITSMC (PFTC).
 
     Units: S2 is in rad (its dominant term is e), so S3, v3 and U_as are in rad/s and
-    A^, xi in rad/s^2. The defaults give back-stepping poles near -20 1/s and a
-    terminal surface that halves a 1 mrad error in about 20 ms.
+    A^, xi in rad/s^2. With an exact model the (S1, S2) loop has the characteristic
+    polynomial s^2 + (xi1 + xi2) s + 1 + xi1 xi2: poles at -20 +- 1j 1/s by default.
     """
 
     k1: Any = field(default=1.0, metadata=spec(
@@ -103,10 +103,12 @@ class PFTCParams(ParamsBase):
     a_hat0: Any = field(default=0.0, metadata=spec(
         unit="rad/s^2", per_joint=True, ge=0.0,
         doc="initial adaptive gain A^ after reset"))
-    eps: Any = field(default=0.02, metadata=spec(
+    eps: Any = field(default=0.2, metadata=spec(
         unit="rad/s", per_joint=True, gt=0.0,
-        doc="floor on |e'| inside Xi (Xi^-1 is singular at e' = 0)",
-        search=SearchDim(0.002, 0.2, log=True, per_joint=True)))
+        doc="floor on |e'| inside Xi (Xi^-1 is singular at e' = 0); it caps the gain at "
+            "1/(k2 (p/q) eps^(p/q-1)). On ExoFault-v0 0.02 rad/s saturated the torque and "
+            "chattered; 0.1-0.5 rad/s tracked well",
+        search=SearchDim(0.02, 1.0, log=True, per_joint=True)))
     dead_zone: Any = field(default=0.0, metadata=spec(
         unit="rad/s", per_joint=True, ge=0.0,
         doc="no adaptation while |v3| < dead_zone (0 = paper's law)"))
