@@ -203,3 +203,21 @@ def test_tiny_study_end_to_end_writes_loadable_params_and_resumes(tmp_path) -> N
     # Another problem under the same study name is refused.
     with pytest.raises(ValueError, match="another problem"):
         _tune(tmp_path, 5, "--grouping", "shared")
+
+
+def test_report_from_a_stored_study(tmp_path) -> None:
+    from exo_gym.tuning.report import best_so_far, write_report
+
+    assert _tune(tmp_path, 3) == 0
+    storage = f"sqlite:///{tmp_path / 'run' / 'tuning.db'}"
+    study = optuna.load_study(study_name="ctc-harmony-s0", storage=storage)
+    curve = best_so_far(study)
+    values = [t.value for t in sorted(study.trials, key=lambda t: t.number)]
+    np.testing.assert_array_equal(curve, np.minimum.accumulate(values))
+    md = write_report(storage, {"ctc": "ctc-harmony-s0"}, {"harmony": "ctc-harmony-s0"},
+                      tmp_path / "res" / "tuning.md", tmp_path / "res" / "fig" / "conv.png")
+    text = md.read_text(encoding="utf-8")
+    assert (tmp_path / "res" / "fig" / "conv.png").stat().st_size > 0
+    assert "](fig/conv.png)" in text
+    row = next(line for line in text.splitlines() if line.startswith("| ctc | 3 |"))
+    assert f"{min(values):.4g}" in row and f"{values[0]:.4g}" in row

@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import datetime as dt
 import math
+import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -233,33 +234,147 @@ def controller_table(rows: Sequence[Mapping[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def _compact(value: Any) -> str:
+    """Per-joint lists as ``kind value`` pairs when the joints of each kind agree."""
+    from exo_gym.joints import JOINT_NAMES, KIND
+
+    if isinstance(value, list | tuple) and len(value) == len(JOINT_NAMES):
+        by_kind: dict[str, set[float]] = {}
+        for name, v in zip(JOINT_NAMES, value, strict=True):
+            by_kind.setdefault(KIND[name], set()).add(float(v))
+        if all(len(vs) == 1 for vs in by_kind.values()):
+            return ", ".join(f"{k} {_fmt(next(iter(vs)))}" for k, vs in by_kind.items())
+    return _fmt(list(value) if isinstance(value, tuple) else value)
+
+
 def params_table(summary: Mapping[str, Any]) -> str:
-    """Markdown table of the parameters found (and the trial means of the metrics)."""
+    """Markdown table of the parameters found, next to the defaults' values."""
     cand: Candidate = summary["candidate"]
-    lines = ["| parameter | tuned value |", "|---|---|"]
-    lines += [f"| {k} | {_fmt(v)} |" for k, v in cand.params.items()]
-    lines.append(f"| env.waist_profile | {_fmt(list(cand.waist_profile))} |")
+    default = candidate_from_attrs(summary["default_attrs"]) if summary["default_attrs"] \
+        else None
+    lines = ["| parameter | defaults | tuned |", "|---|---|---|"]
+    for k, v in cand.params.items():
+        d = _compact(default.params.get(k)) if default else "-"
+        lines.append(f"| {k} | {d} | {_compact(v)} |")
+    dw = _fmt(list(default.waist_profile)) if default else "-"
+    lines.append(f"| env.waist_profile (rad) | {dw} | {_fmt(list(cand.waist_profile))} |")
     return "\n".join(lines)
 
 
+def _metrics_line(attrs: Mapping[str, Any]) -> str:
+    keys = (("mean_rmse_deg", "RMSE {:.2f} deg"), ("mean_rmse_post_fault_deg",
+            "post-fault {:.2f} deg"), ("mean_zmp_margin_min_mm", "min ZMP margin {:.0f} mm"),
+            ("mean_effort_rms_nm", "effort {:.1f} N m"),
+            ("mean_interaction_rms_n", "cuff {:.1f} N"), ("mean_fell", "falls {:.0%}"))
+    return ", ".join(f.format(attrs[k]) for k, f in keys if attrs.get(k) is not None)
+
+
+def _trial_seconds(study: optuna.Study) -> float:
+    times = [(t.datetime_complete - t.datetime_start).total_seconds()
+             for t in _complete(study) if t.datetime_complete and t.datetime_start]
+    return float(np.mean(times)) if times else math.nan
+
+
+def write_report(storage: str, tuned: Mapping[str, str], convergence: Mapping[str, str],
+                 out_md: str | Path, figure: str | Path, *,
+                 heldout: Sequence[tuple[str, int]] = (), store_dir: str | Path = "runs/heldout",
+                 preamble: str = "") -> Path:
+    """Write the tuning report: convergence figure, per-controller tables, commands.
+
+    Parameters
+    ----------
+    storage : str
+        Optuna storage holding every study.
+    tuned : mapping of str to str
+        Policy -> name of the study whose best trial became its parameter set.
+    convergence : mapping of str to str
+        Sampler label -> study name, all on the same problem and budget.
+    out_md, figure : str or Path
+        Markdown file and PNG figure to write (the figure is linked relatively).
+    heldout : sequence of (str, int)
+        Further tune-suite episodes on which defaults and tuned sets are compared.
+    store_dir : str or Path
+        Episode store of the held-out evaluations.
+    preamble : str
+        Markdown placed after the title (setup, budget, commands).
+    """
+    out_md, figure = Path(out_md), Path(figure)
+    curves = {label: best_so_far(optuna.load_study(study_name=name, storage=storage))
+              for label, name in convergence.items()}
+    plot_convergence(curves, figure, "best objective vs trials, same problem and budget")
+    lines = ["# Controller tuning on the tune suite", "", preamble.strip(), "",
+             "## Convergence: harmony search vs TPE vs CMA-ES", "",
+             f"![convergence]({os.path.relpath(figure, out_md.parent)})", "",
+             "| sampler | study | trials | J defaults (trial 0) | best J | best after 10 | "
+             "best after half | mean s/trial |", "|---|---|---|---|---|---|---|---|"]
+    for label, name in convergence.items():
+        study = optuna.load_study(study_name=name, storage=storage)
+        s, c = trial_summary(study), curves[label]
+        lines.append(f"| {label} | {name} | {s['trials']} | {_fmt(s['default_objective'])} | "
+                     f"{_fmt(s['objective'])} | {_fmt(float(c[min(9, c.size - 1)]))} | "
+                     f"{_fmt(float(c[c.size // 2 - 1]))} | {_trial_seconds(study):.1f} |")
+    rows, details = [], []
+    for policy, name in tuned.items():
+        study = optuna.load_study(study_name=name, storage=storage)
+        s = trial_summary(study)
+        row = {"policy": policy, **s}
+        if heldout:
+            v = validate(study, heldout, Path(store_dir) / name)
+            row.update(heldout_default=v["default"], heldout_tuned=v["tuned"])
+        rows.append(row)
+        improved = s["objective"] < s["default_objective"]
+        verdict = ("improves on" if improved else "does not improve on")
+        if heldout:
+            verdict += (" the defaults on the tuning episodes and "
+                        + ("improves" if row["heldout_tuned"] < row["heldout_default"]
+                           else "does NOT improve") + " on the held-out episodes")
+        else:
+            verdict += " the defaults on the tuning episodes"
+        details += [f"### {policy} (study `{name}`, best trial {s['best_trial']})", "",
+                    f"The tuned set {verdict}.", "",
+                    f"* defaults, tuning episodes: {_metrics_line(s['default_attrs'])}",
+                    f"* tuned, tuning episodes: {_metrics_line(s['best_attrs'])}", "",
+                    params_table(s), ""]
+    lines += ["", "## Defaults vs tuned, per controller", "",
+              "J is the mean episode objective (lower is better), defaults and tuned set on "
+              "the same episodes."
+              + (f" Held-out: {len(heldout)} further tune-suite episodes "
+                 f"({', '.join(f'{a}/{b}' for a, b in heldout)})." if heldout else ""), "",
+              controller_table(rows), "", *details]
+    out_md.parent.mkdir(parents=True, exist_ok=True)
+    out_md.write_text("\n".join(lines).rstrip() + "\n", encoding="utf-8")
+    return out_md
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Print the convergence and controller tables of stored studies; write the figure."""
+    """Write ``tuning.md`` and the convergence figure from stored studies."""
+    from exo_gym.tuning.command import select_episodes
+
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--storage", required=True)
-    parser.add_argument("--study", action="append", default=[], metavar="LABEL=NAME",
-                        help="a study for the convergence figure (repeatable)")
+    parser.add_argument("--tuned", action="append", default=[], metavar="POLICY=STUDY",
+                        help="the study behind a policy's parameter set (repeatable)")
+    parser.add_argument("--convergence", action="append", default=[], metavar="LABEL=STUDY",
+                        help="a study of the convergence comparison (repeatable)")
+    parser.add_argument("--out", default="results/tuning.md")
     parser.add_argument("--figure", default="results/figures/tuning_convergence.png")
+    parser.add_argument("--suite", default="tune")
+    parser.add_argument("--heldout-skip", type=int, default=0,
+                        help="held-out episodes start after this many suite episodes")
+    parser.add_argument("--heldout", type=int, default=0, help="number of held-out episodes")
+    parser.add_argument("--store", default="runs/heldout", help="held-out episode store")
+    parser.add_argument("--preamble", default=None, help="markdown file placed after the title")
     args = parser.parse_args(argv)
-    curves = {}
-    for item in args.study:
-        label, _, name = item.partition("=")
-        study = optuna.load_study(study_name=name, storage=args.storage)
-        curves[label] = best_so_far(study)
-        s = trial_summary(study)
-        print(f"{label}: {s['trials']} trials, best {s['objective']:.4f} (trial "
-              f"{s['best_trial']}), defaults {s['default_objective']}")
-    if curves:
-        print(f"wrote {plot_convergence(curves, args.figure)}")
+    pairs = [dict([item.partition("=")[::2] for item in group])
+             for group in (args.tuned, args.convergence)]
+    heldout: tuple[tuple[str, int], ...] = ()
+    if args.heldout:
+        heldout = select_episodes(args.suite, args.heldout_skip + args.heldout)[
+            args.heldout_skip:]
+    preamble = Path(args.preamble).read_text(encoding="utf-8") if args.preamble else ""
+    path = write_report(args.storage, pairs[0], pairs[1], args.out, args.figure,
+                        heldout=heldout, store_dir=args.store, preamble=preamble)
+    print(f"wrote {path} and {args.figure}")
     return 0
 
 
