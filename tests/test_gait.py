@@ -1,4 +1,4 @@
-"""Tests of exo_gym.gait: normative fits, reference smoothness, flat-foot closure, intent."""
+"""Tests of exo_gym.gait: normative fits, smoothness, flat feet, torques, ZMP, CoM, intent."""
 
 from __future__ import annotations
 
@@ -6,8 +6,13 @@ import numpy as np
 import pytest
 
 from exo_gym.gait import GaitReference, HumanIntent, WaistProfile, kinematics, normative
-from exo_gym.joints import JOINT_INDEX, JOINT_NAMES, KIND, RANGE_DEG, leg_indices
-from exo_gym.model.anthropometry import Subject, body_model
+from exo_gym.gait.design import design_gait, zmp_reference
+from exo_gym.gait.pattern import RightLeg, joint_curves
+from exo_gym.gait.report import dynamics_along
+from exo_gym.joints import JOINT_INDEX, JOINT_NAMES, KIND, RANGE_DEG, TORQUE_LIMIT_NM, leg_indices
+from exo_gym.model.anthropometry import body_model
+from exo_gym.model.builder import compile_pair
+from exo_gym.model.chain import NominalDynamics
 
 T = 1.1
 
@@ -127,9 +132,10 @@ def test_stance_foot_is_flat_with_the_designed_pelvis(ref):
     for stance in ("right", "left"):
         sel = np.array([ref.stance(t) == stance for t in ts])
         s = stance[0]
-        np.testing.assert_allclose(pit[f"foot_{s}"][sel], 0.0, atol=1e-12)
+        # The table interpolates exact knot values: flat to interpolation accuracy.
+        np.testing.assert_allclose(pit[f"foot_{s}"][sel], 0.0, atol=1e-8)
         rooted = kinematics.segment_pitches(q[sel], stance)
-        np.testing.assert_allclose(rooted["pelvis"], pelvis[sel], atol=1e-12)
+        np.testing.assert_allclose(rooted["pelvis"], pelvis[sel], atol=1e-8)
 
 
 @pytest.mark.parametrize(("phase", "stance"), [(0.5, "right"), (1.0, "left")])
@@ -137,24 +143,42 @@ def test_swing_foot_lands_flat_on_the_ground(ref, body, phase, stance):
     q, dq, _ = ref.evaluate(phase * T)
     foot = kinematics.swing_foot(q, dq, stance, body)
     assert abs(float(foot["sole_min_z"])) < 1e-6  # m
-    assert abs(float(foot["pitch"])) < 1e-9  # rad
-    assert abs(float(foot["pitch_rate"])) < 1e-9
-    assert np.linalg.norm(foot["ankle_velocity"]) < 0.15  # m/s
+    assert abs(float(foot["pitch"])) < 1e-8  # rad
+    assert abs(float(foot["pitch_rate"])) < 1e-6
+    # The swing foot comes to rest on its planned path: it lands without impact.
+    assert np.linalg.norm(foot["ankle_velocity"]) < 0.05  # m/s
     rep = ref.report()
-    assert abs(rep["landing_height_error_m"]) < 1e-6 and abs(rep["landing_pitch_error_rad"]) < 1e-9
+    assert abs(rep["landing_height_error_m"]) < 1e-6 and abs(rep["landing_pitch_error_rad"]) < 1e-8
+    assert rep["landing_speed_m_s"] < 0.05
 
 
 def test_swing_foot_clears_the_ground(ref, body):
-    phi = np.linspace(0.0, 0.5, 2001)[1:-1]
-    for stance, start in (("right", 0.0), ("left", 0.5)):
-        q, dq, _ = ref.evaluate_many((start + phi) * T)
+    # Swing = the last 40 % of each leg's stride; the trailing foot lifts off at 0.6.
+    u = np.linspace(0.0, 1.0, 2001)[1:-1]
+    for stance, start in (("right", 0.1), ("left", 0.6)):
+        q, dq, _ = ref.evaluate_many((start + 0.4 * u) * T)
         sole = kinematics.swing_foot(q, dq, stance, body)["sole_min_z"]
-        assert sole.min() > 0.0
-        mid = (phi >= 0.1) & (phi <= 0.3)
-        assert sole[mid].min() > 0.02  # m: at least 2 cm through mid-swing
+        assert sole.min() > -1e-9
+        mid = (u >= 0.25) & (u <= 0.75)
+        assert sole[mid].min() > 0.015  # m: at least 1.5 cm through mid-swing
     rep = ref.report()
-    assert rep["clearance_min_m"] > 0.02 and rep["clearance_min_swing_m"] > 0.0
-    assert rep["closure_converged"]
+    assert rep["clearance_min_m"] > 0.015 and rep["clearance_min_swing_m"] > -1e-9
+
+
+def test_trailing_foot_stays_flat_on_the_ground_in_double_support(ref, body):
+    for stance, start in (("right", 0.0), ("left", 0.5)):
+        ts = (start + np.linspace(0.0, 0.1, 41)) * T
+        q, dq, _ = ref.evaluate_many(ts)
+        pts = kinematics.points(q, stance, 0.0, body)
+        foot = kinematics.swing_foot(q, dq, stance, body)
+        sw = "l" if stance == "right" else "r"
+        step = ref.report()["step_length_m"]
+        np.testing.assert_allclose(pts[f"heel_{sw}"][:, 1], 0.0, atol=1e-6)
+        np.testing.assert_allclose(pts[f"toe_{sw}"][:, 1], 0.0, atol=1e-6)
+        # Where it stood: one step behind the new stance ankle, and at rest.
+        np.testing.assert_allclose(pts[f"ankle_{sw}"][:, 0], -step, atol=1e-6)
+        assert np.abs(foot["ankle_velocity"]).max() < 1e-4
+    assert ref.report()["trailing_foot_max_height_double_support_m"] < 1e-6
 
 
 def test_joint_angles_within_range(ref):
@@ -171,27 +195,98 @@ def test_report_departures_are_per_joint_and_symmetric(ref):
     assert set(dep) == set(JOINT_NAMES)
     for kind in ("hip", "knee", "ankle"):
         assert dep[f"{kind}_r"] == pytest.approx(dep[f"{kind}_l"], abs=1e-9)
-        assert 0.0 < dep[f"{kind}_r"] < 15.0
+        assert 0.0 < dep[f"{kind}_r"] < 25.0
     assert dep["waist"] < 1e-9  # the default waist profile is the normative one
 
 
-def test_reference_depends_on_length_ratios_only():
-    small = GaitReference(body_model(Subject(60.0, 1.55)), stride_time_s=T)
-    tall = GaitReference(body_model(Subject(90.0, 1.95)), stride_time_s=T)
+def test_design_is_cached_on_body_parameters_and_depends_on_masses(body):
+    same = body_model()
+    assert design_gait(same, T, 6) is design_gait(body, T, 6)
+    heavy_trunk = body.scaled("trunk", mass=1.3)
     ts = np.linspace(0, T, 13)
-    np.testing.assert_array_equal(small.evaluate_many(ts)[0], tall.evaluate_many(ts)[0])
-    ratio = tall.report()["step_length_m"] / small.report()["step_length_m"]
-    assert ratio == pytest.approx(1.95 / 1.55, rel=1e-9)
+    other = GaitReference(heavy_trunk, stride_time_s=T)
+    base = GaitReference(body, stride_time_s=T)
+    # The ZMP iteration sees the mass distribution: the hip path (and so the joints) move.
+    assert not np.allclose(other.evaluate_many(ts)[0], base.evaluate_many(ts)[0], atol=1e-4)
 
 
-def test_stride_time_scales_time_derivatives(body):
-    slow = GaitReference(body, stride_time_s=2 * T)
-    fast = GaitReference(body, stride_time_s=T)
-    q1, dq1, ddq1 = slow.evaluate(0.7 * 2 * T)
-    q2, dq2, ddq2 = fast.evaluate(0.7 * T)
-    np.testing.assert_allclose(q1, q2, atol=1e-12)
-    np.testing.assert_allclose(2 * dq1, dq2, atol=1e-10)
-    np.testing.assert_allclose(4 * ddq1, ddq2, atol=1e-8)
+def test_table_reproduces_the_construction(ref):
+    # Between knots (worst case) the C2 quintic table matches the exact construction.
+    phi = np.random.default_rng(3).uniform(0, 1, 200)
+    exact = joint_curves(RightLeg(ref.design.pattern), ref.waist.as_array(), phi)
+    got = ref.evaluate_many(phi * T)
+    for o, tol in enumerate((1e-7, 1e-6, 1e-2)):
+        np.testing.assert_allclose(got[o], exact[o] / T**o, atol=tol)
+    err = ref.report()["table_error"]
+    assert err["q_deg"] < 1e-5 and err["ddq_rad_s2"] < 1e-2
+
+
+# -- dynamics along the reference -------------------------------------------------------
+@pytest.fixture(scope="module")
+def dyn(ref):
+    phi = np.arange(400) / 400
+    return phi, dynamics_along(ref, phi)
+
+
+def test_inverse_dynamics_torques_within_80_percent_of_the_limits(ref, body):
+    # Independent of the gait package: the controllers' nominal model, tau = M ddq + h.
+    limits = np.array([TORQUE_LIMIT_NM[KIND[n]] for n in JOINT_NAMES])
+    nom = NominalDynamics(compile_pair(body, friction=False), limits)
+    ts = np.arange(200) / 200 * T
+    peak = np.zeros(7)
+    for t in ts:
+        q, dq, ddq = ref.evaluate(t)
+        M, h = nom.dynamics(q, dq, ref.stance(t))
+        peak = np.maximum(peak, np.abs(M @ ddq + h))
+    assert np.all(peak < 0.8 * limits), dict(zip(JOINT_NAMES, peak.round(1), strict=True))
+    rep = ref.report()["torque_peak_nm"]  # on a finer grid: at least as high, same limits
+    assert all(rep[n] >= 0.99 * peak[i] for i, n in enumerate(JOINT_NAMES))
+    assert all(rep[n] < 0.8 * limits[i] for i, n in enumerate(JOINT_NAMES))
+
+
+def test_zmp_inside_the_support_with_margin(ref, body, dyn):
+    phi, d = dyn
+    z = d["zmp"]  # relative to the stance ankle
+    step = ref.report()["step_length_m"]
+    double = (phi % 0.5) < 0.1
+    lo = np.where(double, -step - body.heel_m, -body.heel_m)
+    margin = np.minimum(z - lo, body.toe_m - z)
+    assert margin[~double].min() > 0.02 and margin[double].min() > 0.02  # m
+    rep = ref.report()
+    # The report's finer grid finds the same or a slightly lower minimum.
+    assert 20.0 < rep["zmp_margin_min_single_mm"] <= 1000 * margin[~double].min() + 0.5
+    assert 20.0 < rep["zmp_margin_min_double_mm"] <= 1000 * margin[double].min() + 0.5
+    # The multi-body ZMP tracks the design (Kajita's second stage) to within ~2 cm; what is
+    # left is mostly the default waist's odd harmonic, which differs between the stances
+    # while the hip path is shared by both.
+    s = (2 * phi) % 1.0
+    design = zmp_reference(s, step, ref.design.p_start)
+    assert np.abs(z - design).max() < 0.025
+    half = phi.size // 2
+    mean_error = 0.5 * ((z - design)[:half] + (z - design)[half:])  # what the design corrects
+    assert np.abs(mean_error).max() < 0.01
+
+
+def test_com_moves_forward_smoothly_at_the_walking_speed(ref, dyn):
+    _, d = dyn
+    vx = d["com_vel"][:, 0]
+    speed = ref.report()["walking_speed_m_s"]
+    # Periodic gait: the mean CoM velocity is one step per half stride.
+    assert vx.mean() == pytest.approx(speed, rel=0.02)
+    assert vx.min() > 0.7 * speed and vx.max() < 1.3 * speed
+    excursion = np.ptp(d["com"][:, 1])
+    assert 0.005 < excursion < 0.05  # m
+
+
+def test_zmp_and_torques_mirror_between_stances_with_a_symmetric_waist(body):
+    # Legs mirror half a stride later; with a half-stride-periodic (here constant) waist the
+    # whole motion does, so ZMP (relative to the stance ankle) and torques repeat exactly.
+    ref = GaitReference(body, stride_time_s=T, waist=WaistProfile((0.05,)))
+    phi = np.arange(100) / 100
+    d = dynamics_along(ref, phi)
+    np.testing.assert_allclose(d["zmp"][:50], d["zmp"][50:], atol=1e-9)
+    r, l = list(leg_indices("right")), list(leg_indices("left"))
+    np.testing.assert_allclose(d["tau"][:50][:, r], d["tau"][50:][:, l], atol=1e-6)
 
 
 # -- kinematics -------------------------------------------------------------------------

@@ -142,7 +142,7 @@ class HumanIntent:
         T = ref.stride_time_s
         q, dq, ddq = ref.evaluate((big % 1.0) * T)
         x = min(max(big - i, 0.0), 1.0)
-        s = x**3 * (10.0 - 15.0 * x + 6.0 * x * x)  # smootherstep, as in closure
+        s = x**3 * (10.0 - 15.0 * x + 6.0 * x * x)  # smootherstep
         ds = 30.0 * x * x * (1.0 - x) ** 2
         dds = 60.0 * x * (1.0 - x) * (1.0 - 2.0 * x)
         a0, a1 = self._amplitudes[i], self._amplitudes[i + 1]

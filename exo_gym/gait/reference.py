@@ -1,13 +1,14 @@
-"""The gait reference q_d(t), q_d'(t), q_d''(t): smooth, periodic, flat-foot consistent.
+"""The gait reference q_d(t), q_d'(t), q_d''(t): a ZMP-consistent walk on pinned flat feet.
 
-Construction (details in :mod:`exo_gym.gait.closure`): pelvis pitch, hips and knees from
-the normative adult data, with small optimised corrections that make the pinned chain
-close (the swing foot lands flat on the ground at phase 0.5); stance ankle from the flat
-foot; swing ankle normative, blended to flat after lift-off and before landing. The left
-leg is the right leg half a stride later. Zero angles = standing upright.
+Construction in :mod:`exo_gym.gait.design` (ZMP reference, pendulum CoM, multi-body ZMP
+iterations on the nominal model) and :mod:`exo_gym.gait.pattern` (stance and trailing
+double support by inverse kinematics with the foot flat, swing to a planned foot path).
+The curves are tabulated as a periodic C2 quintic Hermite table
+(:mod:`exo_gym.gait.spline`) for fast evaluation, the waist profile included.
 
 Phase ``(t / stride_time) mod 1``, 0 = right heel strike; the right foot is the stance
-foot for phase in ``[0, 0.5)``, the left for ``[0.5, 1)``.
+foot for phase in ``[0, 0.5)``, the left for ``[0.5, 1)``; the double-support windows
+are ``[0, 0.1)`` and ``[0.5, 0.6)``. Zero angles = standing upright.
 """
 
 from __future__ import annotations
@@ -18,50 +19,20 @@ from typing import Any
 
 import numpy as np
 
-from exo_gym.gait.closure import FALL, RISE, Closure, solve_closure, window
-from exo_gym.gait.normative import MAX_HARMONICS, fourier_basis, pad
+from exo_gym.gait.design import Design, design_gait
+from exo_gym.gait.normative import MAX_HARMONICS, fourier_basis
+from exo_gym.gait.pattern import RightLeg, joint_curves, normative_parts
+from exo_gym.gait.spline import HermiteTable
 from exo_gym.gait.waist import WaistProfile
-from exo_gym.joints import JOINT_INDEX, SIDES, Side, leg_indices
+from exo_gym.joints import N_JOINTS, SIDES, Side
 from exo_gym.model.anthropometry import BodyModel
 
 DOUBLE_SUPPORT = 0.1
 """Length of each double-support window after a heel strike (fraction of a stride)."""
 STRIDE_TIME_RANGE_S = (0.6, 2.5)
 HARMONICS_RANGE = (3, MAX_HARMONICS)
-
-
-def geometry_ratios(body: BodyModel) -> tuple[float, float, float, float]:
-    """``(thigh, ankle_height, heel, toe)`` over the leg length, the closure's cache key."""
-    leg = body.thigh_m + body.shank_m
-    return tuple(round(v / leg, 12) for v in (body.thigh_m, body.ankle_height_m,  # type: ignore[return-value]
-                                              body.heel_m, body.toe_m))
-
-
-def _derivative_rows(coef: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Coefficients of the first and second phase derivatives of Fourier series (rows)."""
-    k = np.arange(1, (coef.shape[-1] - 1) // 2 + 1)
-    w = 2.0 * np.pi * k
-    d1, d2 = np.zeros_like(coef), np.zeros_like(coef)
-    a, b = coef[..., 1::2], coef[..., 2::2]
-    d1[..., 1::2], d1[..., 2::2] = w * b, -w * a
-    d2[..., 1::2], d2[..., 2::2] = -(w**2) * a, -(w**2) * b
-    return d1, d2
-
-
-def _window_scalar(phi: float) -> tuple[float, float, float]:
-    """:func:`exo_gym.gait.closure.window` for one phase in [0, 1), in plain floats."""
-    s = phi - 0.5
-    if s <= 0.0:
-        return 0.0, 0.0, 0.0
-    if s < RISE:
-        x, scale, sign = s / RISE, RISE, 1.0
-    else:
-        x, scale, sign = min((0.5 - s) / FALL, 1.0), FALL, -1.0
-    x = max(x, 0.0)
-    w = x**3 * (10.0 - 15.0 * x + 6.0 * x * x)
-    dw = sign * 30.0 * x * x * (1.0 - x) ** 2 / scale
-    ddw = 60.0 * x * (1.0 - x) * (1.0 - 2.0 * x) / scale**2
-    return w, dw, ddw
+N_TABLE = 400
+"""Knots per stride of the Hermite table (a multiple of 10: 0.1, 0.5, 0.6 are knots)."""
 
 
 class GaitReference:
@@ -70,13 +41,27 @@ class GaitReference:
     Parameters
     ----------
     body : BodyModel
-        Segment lengths (the construction depends on their ratios only; cached).
+        Nominal segment masses, lengths and inertias (the ZMP design uses all of them;
+        cached on them and on the stride time).
     stride_time_s : float
         Stride (two steps) duration (s), 0.6-2.5; default 1.1.
     waist : WaistProfile, optional
-        Waist profile; default ``WaistProfile.default()``.
+        Waist profile; default ``WaistProfile.default()``. The design assumes the default;
+        another profile changes the waist joint only (and so the ZMP).
     harmonics : int
-        Harmonics of the normative Fourier fit, 3-12; default 6.
+        Harmonics of the normative Fourier fit (pelvis pitch, knee target), 3-12; default 6.
+
+    Attributes
+    ----------
+    design : Design
+        The walking pattern behind the curves (step length, hip path, ZMP residual).
+
+    Notes
+    -----
+    The step length is fixed (:data:`exo_gym.gait.design.STEP_RATIO` leg lengths), so
+    shorter strides walk faster and swing harder: for the default subject the nominal
+    inverse-dynamics torques stay under 80 % of the actuator limits from about 1.0 s per
+    stride upwards (at 0.8 s the swing hip needs about 210 N m); see :meth:`report`.
 
     Raises
     ------
@@ -105,37 +90,20 @@ class GaitReference:
         self.stride_time_s = stride
         self.harmonics = int(harmonics)
         self.waist = waist if waist is not None else WaistProfile.default()
-        self.closure: Closure = solve_closure(geometry_ratios(body), self.harmonics)
+        self.design: Design = design_gait(body, stride, self.harmonics)
         self._report: dict[str, Any] | None = None
         self._build()
 
     # -- precomputation ---------------------------------------------------------------
     def _build(self) -> None:
-        c = self.closure
-        kmax = max(self.harmonics, self.waist.harmonics)
-        shank = c.shank
-        flip = np.ones(2 * kmax + 1)
-        flip[1::2] = flip[2::2] = (-1.0) ** np.arange(1, kmax + 1)  # half a stride later
-        # Rows 0-6: the joints in canonical order, with the shank pitch S in the ankle slots
-        # (the stance ankle); rows 7, 8: G = S - normative ankle of the right and left leg,
-        # so that ankle = S - window * G.
-        rows0 = np.zeros((9, 2 * kmax + 1))
-        rows0[JOINT_INDEX["waist"]] = pad(self.waist.as_array(), kmax)
-        for side, sign, g_row in (("right", 1.0, 7), ("left", flip, 8)):
-            ih, ik, ia = leg_indices(side)  # type: ignore[arg-type]
-            rows0[ih] = pad(c.hip, kmax) * sign
-            rows0[ik] = pad(c.knee, kmax) * sign
-            rows0[ia] = pad(shank, kmax) * sign
-            rows0[g_row] = pad(shank - c.ankle_normative, kmax) * sign
-        d1, d2 = _derivative_rows(rows0)
         T = self.stride_time_s
-        self._rows = np.vstack([rows0, d1 / T, d2 / T**2])  # (27, 2 kmax + 1)
-        self._jw = 2j * np.pi * np.arange(1, kmax + 1)
-        self._kmax = kmax
-        self._basis = np.empty(2 * kmax + 1)
-        self._basis[0] = 1.0
-        self._pelvis = pad(c.pelvis, kmax)
-        self._ankle = (leg_indices("right")[2], leg_indices("left")[2])
+        phi = np.arange(N_TABLE) / N_TABLE
+        q, d1, d2 = joint_curves(RightLeg(self.design.pattern), self.waist.as_array(), phi)
+        self._table = HermiteTable(q, d1, d2)
+        # Time units baked in: the derivative rows divided by T and T^2.
+        self._table.rows[:, N_JOINTS:2 * N_JOINTS] /= T
+        self._table.rows[:, 2 * N_JOINTS:] /= T * T
+        self._pelvis = normative_parts(self.harmonics)["pelvis"]
 
     # -- phase and stance -------------------------------------------------------------
     def phase(self, t: float) -> float:
@@ -165,24 +133,8 @@ class GaitReference:
         q_d, dq_d, ddq_d : ndarray, shape (7,)
             rad, rad/s, rad/s^2 in canonical joint order.
         """
-        T = self.stride_time_s
-        phi = (float(t) / T) % 1.0
-        e = np.exp(self._jw * phi)
-        b = self._basis
-        b[1::2] = e.real
-        b[2::2] = e.imag
-        v = self._rows @ b
-        q, dq, ddq = v[0:7], v[9:16], v[18:25]  # views of a fresh array: safe to return
-        for ia, g, p in ((self._ankle[0], 7, phi), (self._ankle[1], 8, (phi + 0.5) % 1.0)):
-            if p <= 0.5:
-                continue  # stance: the window is zero, ankle = shank pitch
-            w, dw, ddw = _window_scalar(p)
-            dw, ddw = dw / T, ddw / (T * T)
-            g0, g1, g2 = v[g], v[g + 9], v[g + 18]
-            q[ia] -= w * g0
-            dq[ia] -= dw * g0 + w * g1
-            ddq[ia] -= ddw * g0 + 2.0 * dw * g1 + w * g2
-        return q, dq, ddq
+        v = self._table.evaluate(float(t) / self.stride_time_s)
+        return v[:N_JOINTS], v[N_JOINTS:2 * N_JOINTS], v[2 * N_JOINTS:]
 
     def evaluate_many(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Reference at many instants.
@@ -197,26 +149,18 @@ class GaitReference:
         q_d, dq_d, ddq_d : ndarray, shape (N, 7)
             rad, rad/s, rad/s^2.
         """
-        phi = np.mod(np.atleast_1d(np.asarray(t, dtype=float)) / self.stride_time_s, 1.0)
-        v = fourier_basis(phi, self._kmax) @ self._rows.T  # (N, 27)
-        T = self.stride_time_s
-        q, dq, ddq = v[:, 0:7].copy(), v[:, 9:16].copy(), v[:, 18:25].copy()
-        for ia, g, shift in ((self._ankle[0], 7, 0.0), (self._ankle[1], 8, 0.5)):
-            w, dw, ddw = window(phi + shift)
-            dw, ddw = dw / T, ddw / T**2
-            g0, g1, g2 = v[:, g], v[:, g + 9], v[:, g + 18]
-            q[:, ia] -= w * g0
-            dq[:, ia] -= dw * g0 + w * g1
-            ddq[:, ia] -= ddw * g0 + 2.0 * dw * g1 + w * g2
-        return q, dq, ddq
+        phi = np.atleast_1d(np.asarray(t, dtype=float)).ravel() / self.stride_time_s
+        v = self._table.evaluate_many(phi)
+        n = N_JOINTS
+        return v[:, :n].copy(), v[:, n:2 * n].copy(), v[:, 2 * n:].copy()
 
     def pelvis_pitch(self, t: np.ndarray | float) -> np.ndarray:
         """Designed pelvis pitch (rad) at time(s) ``t`` (s); shape of ``t``."""
         phi = np.asarray(t, dtype=float) / self.stride_time_s
-        return (fourier_basis(phi.ravel(), self._kmax) @ self._pelvis).reshape(phi.shape)
+        return (fourier_basis(phi.ravel(), self.harmonics) @ self._pelvis).reshape(phi.shape)
 
     def report(self) -> dict[str, Any]:
-        """Departures from the normative data, fit residuals and landing quality.
+        """Departures from the normative data, dynamics along the reference, landing.
 
         Returns
         -------
@@ -230,4 +174,4 @@ class GaitReference:
         return copy.deepcopy(self._report)
 
 
-__all__ = ["DOUBLE_SUPPORT", "GaitReference", "geometry_ratios"]
+__all__ = ["DOUBLE_SUPPORT", "N_TABLE", "GaitReference"]
