@@ -357,6 +357,7 @@ def run(args: argparse.Namespace) -> int:
     study = tune(problem, args.trials, sampler=args.sampler, seed=args.seed, storage=storage,
                  study_name=name, store_dir=out / "episodes" / name, workers=args.workers,
                  executor=args.executor, address=args.address, progress=not args.no_progress)
+    study.set_user_attr("command", command_line(args))
     summary = trial_summary(study)
     print(f"{name}: {summary['trials']} trials, best {summary['objective']:.4f} "
           f"(trial {summary['best_trial']}), defaults {summary['default_objective']}")

@@ -313,6 +313,24 @@ def write_report(storage: str, tuned: Mapping[str, str], convergence: Mapping[st
         lines.append(f"| {label} | {name} | {s['trials']} | {_fmt(s['default_objective'])} | "
                      f"{_fmt(s['objective'])} | {_fmt(float(c[min(9, c.size - 1)]))} | "
                      f"{_fmt(float(c[c.size // 2 - 1]))} | {_trial_seconds(study):.1f} |")
+    lines += ["", "## Studies", "", "| study | sampler (seed) | trials | dims | episodes x "
+              "duration | grouping | wall time (sum of trials) |", "|---|---|---|---|---|---|---|"]
+    commands = []
+    for name in dict.fromkeys([*convergence.values(), *tuned.values()]):
+        study = optuna.load_study(study_name=name, storage=storage)
+        p, done = study.user_attrs["problem"], _complete(study)
+        wall = sum((t.datetime_complete - t.datetime_start).total_seconds() for t in done
+                   if t.datetime_complete and t.datetime_start)
+        ua, dims = study.user_attrs, len(done[0].distributions) if done else "-"
+        lines.append(f"| {name} | {ua.get('sampler')} ({ua.get('seed')}) | {len(done)} | "
+                     f"{dims} | {len(p['episodes'])} x {p['env_kwargs'].get('duration')} s | "
+                     f"{p['grouping']} | {wall / 60:.1f} min |")
+        if study.user_attrs.get("command"):
+            commands.append(study.user_attrs["command"])
+    episodes = ", ".join(f"{a}/{b}" for a, b in p["episodes"]) if tuned or convergence else ""
+    lines += ["", f"Episodes of every trial (scenario/seed): {episodes}.", "",
+              "Commands (each resumable: rerunning it continues the study):", "", "```",
+              *commands, "```"]
     rows, details = [], []
     for policy, name in tuned.items():
         study = optuna.load_study(study_name=name, storage=storage)
