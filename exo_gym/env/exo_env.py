@@ -90,8 +90,9 @@ class ExoFaultEnv(gym.Env):
             waist = WaistProfile(tuple(float(v) for v in waist))
         self.reference = GaitReference(self.body, stride_time_s=cfg.stride_time, waist=waist)
         self.fault_engine = FaultEngine(self.scenario, self.dt, self.torque_limits)
-        self._plant_cache: dict[str, mujoco.MjModel] | None = None
-        self.physics = PinnedPhysics(self._plant_models(None), cfg.n_substeps)
+        self._plant_cache: tuple[dict[str, mujoco.MjModel], dict[str, mujoco.MjModel]] | None = None
+        pinned, floating = self._plant_models(None)
+        self.physics = PinnedPhysics(pinned, cfg.n_substeps, floating)
         hs = self.scenario.human
         k = hs.cuff_stiffness if hs.cuff_stiffness is not None else cfg.cuff_stiffness_n_m
         b = hs.cuff_damping if hs.cuff_damping is not None else cfg.cuff_damping_n_s_m
@@ -112,13 +113,13 @@ class ExoFaultEnv(gym.Env):
         self._fell = False
 
     # ------------------------------------------------------------ construction
-    def _plant_models(self, perturbation: Any) -> dict[str, mujoco.MjModel]:
+    def _plant_models(self, perturbation: Any) -> tuple[dict[str, mujoco.MjModel],
+                                                         dict[str, mujoco.MjModel]]:
+        """Pinned plant pair and its floating-root twin (for the impact map)."""
         cfg = self.config
         if perturbation is None or perturbation.is_identity:
             if self._plant_cache is None:
-                self._plant_cache = compile_pair(self.body, joints=self._joint_params,
-                                                 friction=cfg.friction,
-                                                 timestep_s=self._timestep)
+                self._plant_cache = self._compile(self.body, self._joint_params)
             return self._plant_cache
         body = perturbation.apply(self.body)
         jp = JointParams(
@@ -128,7 +129,12 @@ class ExoFaultEnv(gym.Env):
             torque_limit_nm=self._joint_params.torque_limit_nm,
             friction_scale=tuple(float(v) for v in perturbation.friction_array),
         )
-        return compile_pair(body, joints=jp, friction=cfg.friction, timestep_s=self._timestep)
+        return self._compile(body, jp)
+
+    def _compile(self, body: Any, jp: JointParams) -> tuple[dict[str, mujoco.MjModel],
+                                                            dict[str, mujoco.MjModel]]:
+        kw = {"joints": jp, "friction": self.config.friction, "timestep_s": self._timestep}
+        return compile_pair(body, **kw), compile_pair(body, floating=True, **kw)
 
     @property
     def time(self) -> float:
@@ -157,9 +163,9 @@ class ExoFaultEnv(gym.Env):
         seeds = self.np_random.integers(0, 2**63 - 1, size=4)
         rng_fault, rng_unc, rng_human, rng_init = (np.random.default_rng(int(s)) for s in seeds)
         pert = sample_uncertainty(self.scenario.uncertainty, rng_unc)
-        models = self._plant_models(pert)
+        models, floating = self._plant_models(pert)
         if models["right"] is not self.physics.chains["right"].model:
-            self.physics = PinnedPhysics(models, self.config.n_substeps)
+            self.physics = PinnedPhysics(models, self.config.n_substeps, floating)
             self._renderers.clear()
         self.perturbation = pert
         self.fault_engine.reset(rng_fault)
@@ -283,7 +289,7 @@ class ExoFaultEnv(gym.Env):
             "cuff_force_n": self.cuffs.force_n.copy(),
             "stance": ph.stance,
             "stance_switched": switched,
-            "landing": ph.landing.copy() if switched else np.zeros(3),
+            "landing": ph.landing.copy() if switched else np.zeros(4),
             "swing_clearance_m": ph.swing_clearance(),
             "fell": self._fell,
             "diverged": diverged,

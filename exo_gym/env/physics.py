@@ -5,11 +5,12 @@ foot clearance); the environment decides what they mean.
 
 Stance switch (heel strike of the reference, at 0 % and 50 % of the stride): the new
 stance foot is placed flat on the ground with its ankle where it is, and becomes the
-root of the other model. Joint positions and joint velocities are carried over
-unchanged. Physically this is an impulsive impact that stops the landing foot while
-preserving relative joint rates; the landing foot's speed, height and pitch just before
-the switch are reported so the size of that idealisation is visible (with the
-reference gait tracked well they are small, see ``GaitReference.report()``).
+root of the other model. Joint positions carry over; joint velocities pass through the
+rigid inelastic impact map of :mod:`exo_gym.env.impact`, which stops the landing foot
+while conserving momentum (a landing at rest, as the reference prescribes, changes
+nothing). The landing foot's height, pitch and speed just before the switch are
+reported (``info["landing"]``), so the size of the flat-landing idealisation is
+visible; with the reference tracked well they are small.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import mujoco
 import numpy as np
 
 from exo_gym.env import zmp as zmp_mod
+from exo_gym.env.impact import ImpactMap
 from exo_gym.joints import N_JOINTS, Side, other_side
 from exo_gym.model.chain import Chain
 
@@ -31,9 +33,14 @@ class PinnedPhysics:
         ``{"right": MjModel, "left": MjModel}`` of the (possibly perturbed) plant.
     n_substeps : int
         Physics steps per control step.
+    floating_models : dict, optional
+        The same plant with a floating root (``compile_pair(..., floating=True)``) for the
+        impact map; without it joint velocities are carried over unchanged.
     """
 
-    def __init__(self, models: dict[str, mujoco.MjModel], n_substeps: int) -> None:
+    def __init__(self, models: dict[str, mujoco.MjModel], n_substeps: int,
+                 floating_models: dict[str, mujoco.MjModel] | None = None) -> None:
+        self.impact = ImpactMap(floating_models) if floating_models is not None else None
         self.chains: dict[str, Chain] = {s: Chain(m, s) for s, m in models.items()}  # type: ignore[arg-type]
         self.datas = {s: mujoco.MjData(m) for s, m in models.items()}
         self.n_substeps = int(n_substeps)
@@ -45,7 +52,7 @@ class PinnedPhysics:
         self._warn_bad = [int(w) for w in (mujoco.mjtWarning.mjWARN_BADQACC,
                                             mujoco.mjtWarning.mjWARN_BADQVEL,
                                             mujoco.mjtWarning.mjWARN_BADQPOS)]
-        self.landing = np.full(3, np.nan)
+        self.landing = np.full(4, np.nan)
 
     @property
     def chain(self) -> Chain:
@@ -126,7 +133,11 @@ class PinnedPhysics:
         vel = np.zeros(6)
         mujoco.mj_comVel(old_c.model, old_d)
         mujoco.mj_objectVelocity(old_c.model, old_d, mujoco.mjtObj.mjOBJ_BODY, foot, vel, 0)
-        self.landing[:] = (float(sole[2]), pitch, float(np.linalg.norm(vel[3:])))
+        loss = 0.0
+        if self.impact is not None:
+            dq = self.impact.apply(self.stance, q, dq)
+            loss = self.impact.energy_before_j - self.impact.energy_after_j
+        self.landing[:] = (float(sole[2]), pitch, float(np.linalg.norm(vel[3:])), loss)
         self.stance = new
         c, d = self.chain, self.data
         c.set_root_x(float(ankle[0]))

@@ -45,9 +45,10 @@ class JointParams:
     Parameters
     ----------
     damping_nms : dict
-        Viscous friction (N m s/rad) per kind (``waist``, ``hip``, ``knee``, ``ankle``).
+        Viscous friction (N m s/rad) per kind (``waist``, ``hip``, ``knee``, ``ankle``),
+        *assumed*.
     frictionloss_nm : dict
-        Coulomb friction (N m) per kind.
+        Coulomb friction (N m) per kind, *assumed* (MuJoCo ``frictionloss``).
     armature_kgm2 : dict
         Reflected rotor inertia (kg m^2) per kind; part of the nominal model.
     torque_limit_nm : dict
@@ -58,11 +59,12 @@ class JointParams:
     """
 
     damping_nms: dict[str, float] = field(
-        default_factory=lambda: {"waist": 0.5, "hip": 0.5, "knee": 0.5, "ankle": 0.5})
+        default_factory=lambda: {"waist": 0.3, "hip": 0.3, "knee": 0.3, "ankle": 0.3})
     frictionloss_nm: dict[str, float] = field(
-        default_factory=lambda: {"waist": 0.5, "hip": 1.0, "knee": 1.0, "ankle": 1.0})
+        default_factory=lambda: {"waist": 0.5, "hip": 0.5, "knee": 0.5, "ankle": 0.5})
+    # Reflected rotor inertia of a geared drive: ~1e-5 kg m^2 rotor through a 100:1 gear.
     armature_kgm2: dict[str, float] = field(
-        default_factory=lambda: {"waist": 0.05, "hip": 0.05, "knee": 0.05, "ankle": 0.05})
+        default_factory=lambda: {"waist": 0.1, "hip": 0.1, "knee": 0.1, "ankle": 0.1})
     torque_limit_nm: dict[str, float] = field(default_factory=lambda: dict(TORQUE_LIMIT_NM))
     friction_scale: tuple[float, ...] = (1.0,) * 7
 
@@ -137,7 +139,8 @@ def _add_joint(b: mujoco.MjsBody, name: str, reversed_: bool, jp: JointParams,
 
 
 def build_spec(body: BodyModel, stance: Side, *, joints: JointParams | None = None,
-               friction: bool = True, timestep_s: float = 0.0005) -> mujoco.MjSpec:
+               friction: bool = True, timestep_s: float = 0.0005,
+               floating: bool = False) -> mujoco.MjSpec:
     """Build the MjSpec of the chain rooted at the ``stance`` foot.
 
     Parameters
@@ -152,6 +155,10 @@ def build_spec(body: BodyModel, stance: Side, *, joints: JointParams | None = No
         Include joint viscous and Coulomb friction.
     timestep_s : float
         Physics step (s).
+    floating : bool
+        Give the root foot a planar floating base (slide x, slide z, hinge y, named
+        ``base_x``, ``base_z``, ``base_pitch``) instead of welding it: the extended model
+        used for the heel-strike impact map.
 
     Returns
     -------
@@ -196,6 +203,14 @@ def build_spec(body: BodyModel, stance: Side, *, joints: JointParams | None = No
     _set_inertial(foot, f.mass_kg, np.array([f.com_from_proximal_m, 0.0, 0.5 * ha]),
                   f.inertia_kgm2)
     _foot_geoms(foot, body, st, 0.0)
+    if floating:
+        for name, jtype, axis in (("base_x", mujoco.mjtJoint.mjJNT_SLIDE, [1.0, 0.0, 0.0]),
+                                  ("base_z", mujoco.mjtJoint.mjJNT_SLIDE, [0.0, 0.0, 1.0]),
+                                  ("base_pitch", mujoco.mjtJoint.mjJNT_HINGE, [0.0, 1.0, 0.0])):
+            jb = foot.add_joint()
+            jb.name = name
+            jb.type = jtype
+            jb.axis = axis
 
     shank = foot.add_body()
     shank.name = f"shank_{st}"
@@ -302,12 +317,12 @@ def _cuff_site(b: mujoco.MjsBody, seg: str, side: str, pos: np.ndarray) -> None:
 
 
 def compile_pair(body: BodyModel, *, joints: JointParams | None = None, friction: bool = True,
-                 timestep_s: float = 0.0005) -> dict[str, mujoco.MjModel]:
+                 timestep_s: float = 0.0005, floating: bool = False) -> dict[str, mujoco.MjModel]:
     """Compile the right- and left-rooted models.
 
     Parameters
     ----------
-    body, joints, friction, timestep_s
+    body, joints, friction, timestep_s, floating
         As for :func:`build_spec`.
 
     Returns
@@ -316,5 +331,5 @@ def compile_pair(body: BodyModel, *, joints: JointParams | None = None, friction
         ``{"right": MjModel, "left": MjModel}``.
     """
     return {side: build_spec(body, side, joints=joints, friction=friction,
-                             timestep_s=timestep_s).compile()
+                             timestep_s=timestep_s, floating=floating).compile()
             for side in ("right", "left")}
