@@ -169,27 +169,15 @@ def _impact():
     return ImpactMap(compile_pair(BODY, friction=False, floating=True))
 
 
-def _landing_foot_velocity(imp, old: str, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-    c, d = imp.chains[old], imp.datas[old]
-    d.qpos[:] = 0.0
-    d.qvel[:] = 0.0
-    c.set_state(d, q, dq)
-    mujoco.mj_forward(c.model, d)
-    v = np.zeros(6)
-    foot = c.body_id["foot_l" if old == "right" else "foot_r"]
-    mujoco.mj_objectVelocity(c.model, d, mujoco.mjtObj.mjOBJ_BODY, foot, v, 0)
-    return v
-
-
 @pytest.mark.parametrize("old", ["right", "left"])
 def test_impact_stops_the_landing_foot_and_dissipates(old: str) -> None:
     imp = _impact()
     rng = np.random.default_rng(8)
     for _ in range(10):
         q, dq = random_state(rng)
-        dq_plus = imp.apply(old, q, dq)
-        v = _landing_foot_velocity(imp, old, q, dq_plus)
-        assert np.abs(v[[1, 3, 5]]).max() < 1e-9  # pitch rate, x and z velocity
+        imp.apply(old, q, dq)
+        # Landing-foot velocity (x, z, pitch rate) of the full post-impact state.
+        assert np.abs(imp.jacobian @ imp.v_plus).max() < 1e-9
         assert imp.energy_after_j <= imp.energy_before_j + 1e-9
 
 
@@ -198,5 +186,9 @@ def test_impact_leaves_a_resting_landing_unchanged() -> None:
     imp = _impact()
     rng = np.random.default_rng(9)
     q, dq = random_state(rng)
-    once = imp.apply("right", q, dq)  # a velocity with the left foot at rest
-    assert np.allclose(imp.apply("right", q, once), once, atol=1e-10)
+    imp.apply("right", q, dq)
+    c = imp.chains["right"]
+    Jq = imp.jacobian[:, c.dadr]
+    dq_rest = dq - np.linalg.pinv(Jq) @ (Jq @ dq)  # left foot at rest, right foot pinned
+    assert np.allclose(imp.apply("right", q, dq_rest), dq_rest, atol=1e-10)
+    assert imp.energy_after_j == pytest.approx(imp.energy_before_j)

@@ -43,6 +43,10 @@ class ImpactMap:
         self._jacr = np.zeros((3, nv))
         self.energy_before_j = 0.0
         self.energy_after_j = 0.0
+        self.v_plus = np.zeros(nv)
+        """Last post-impact velocity of the extended model (floating root first)."""
+        self.jacobian = np.zeros((3, nv))
+        """Last landing-foot Jacobian (x, z, pitch rows) of the extended model."""
 
     def apply(self, old_stance: Side, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """Joint velocities right after the other foot lands.
@@ -75,6 +79,8 @@ class ImpactMap:
         MinvJt = np.linalg.solve(self._M, J.T)
         lam = np.linalg.solve(J @ MinvJt, J @ v)
         v_plus = v - MinvJt @ lam
+        self.v_plus[:] = v_plus
+        self.jacobian[:] = J
         self.energy_before_j = 0.5 * float(v @ self._M @ v)
         self.energy_after_j = 0.5 * float(v_plus @ self._M @ v_plus)
         return v_plus[c.dadr]
