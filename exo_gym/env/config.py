@@ -31,7 +31,8 @@ class EnvConfig:
     subject : Subject
         Wearer's mass (kg) and height (m); a mapping ``{mass_kg, height_m}`` is accepted.
     stride_time : float
-        Gait cycle duration (s), in [0.8, 1.6].
+        Gait cycle duration (s), in [1.0, 1.6]: faster strides of the pinned-foot
+        reference need more hip torque than the actuators have.
     duration : float or None
         Episode length (s), in (0, 600]; None takes the scenario's.
     control_hz : float
@@ -101,7 +102,7 @@ class EnvConfig:
 
 _RANGES: dict[str, tuple[float, float, bool]] = {
     # name: (lo, hi, lo_open)
-    "stride_time": (0.8, 1.6, False),
+    "stride_time": (1.0, 1.6, False),
     "duration": (0.0, 600.0, True),
     "control_hz": (50.0, 5000.0, False),
     "physics_hz": (50.0, 20000.0, False),
