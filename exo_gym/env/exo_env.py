@@ -213,7 +213,10 @@ class ExoFaultEnv(gym.Env):
         extra = self.fault_engine.disturbance(t)
         if self.config.interaction:
             assert self._intent is not None
-            q_h, dq_h, _ = self._intent.evaluate(t)
+            if self._intent.exact:  # the wearer intends the reference: reuse this step's
+                q_h, dq_h = self._ref_now[0], self._ref_now[1]
+            else:
+                q_h, dq_h, _ = self._intent.evaluate(t)
             extra = extra + self.cuffs.compute(q, dq, q_h, dq_h)
         ok = ph.step(tau_del, extra)
         self._k += 1
@@ -248,7 +251,7 @@ class ExoFaultEnv(gym.Env):
     # ------------------------------------------------------------ helpers
     def _write_obs(self, q_meas: np.ndarray, t: float) -> None:
         o, s = self._obs, OBSERVATION_STRUCTURE
-        q_ref, dq_ref, ddq_ref = self.reference.evaluate(t)
+        q_ref, dq_ref, ddq_ref = self._ref_now = self.reference.evaluate(t)
         o[s["q"]] = q_meas
         o[s["dq"]] = (q_meas - self._q_meas_prev) / self.dt
         self._q_meas_prev = q_meas
