@@ -163,3 +163,15 @@ def test_margin_negative_terminates_as_fall() -> None:
         a[3] = 200.0
         *_, term, trunc, info = env2.step(a)
         assert not term
+
+
+def test_rgb_array_render_follows_the_walker() -> None:
+    env = gym.make("ExoFault-v0", render_mode="rgb_array", render_width=96, render_height=64)
+    env.reset(seed=0)
+    first = env.render()
+    for _ in range(300):
+        env.step(np.zeros(7))
+    later = env.render()
+    env.close()
+    assert first.shape == (64, 96, 3) and first.dtype == np.uint8
+    assert first.std() > 0 and not np.array_equal(first, later)
