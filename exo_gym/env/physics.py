@@ -49,10 +49,10 @@ class PinnedPhysics:
             s: {k: c.site_id[k] for k in ("heel_r", "toe_r", "heel_l", "toe_l")}
             for s, c in self.chains.items()
         }
-        self._warn_bad = [int(w) for w in (mujoco.mjtWarning.mjWARN_BADQACC,
-                                            mujoco.mjtWarning.mjWARN_BADQVEL,
-                                            mujoco.mjtWarning.mjWARN_BADQPOS)]
         self.landing = np.full(4, np.nan)
+        self._warn_bad = np.array([int(w) for w in (mujoco.mjtWarning.mjWARN_BADQACC,
+                                                    mujoco.mjtWarning.mjWARN_BADQVEL,
+                                                    mujoco.mjtWarning.mjWARN_BADQPOS)])
 
     @property
     def chain(self) -> Chain:
@@ -108,16 +108,15 @@ class PinnedPhysics:
         m, d, c = self.model, self.data, self.chain
         d.ctrl[:] = torque
         d.qfrc_applied[c.dadr] = qfrc_extra
-        warn0 = sum(d.warning[w].number for w in self._warn_bad)
         for _ in range(self.n_substeps):
             mujoco.mj_step(m, d)
         # After mj_step, kinematics, qacc and velocities belong to the start of the last
         # substep, a consistent set for the ZMP and the reaction wrench.
         mujoco.mj_rnePostConstraint(m, d)
-        if sum(d.warning[w].number for w in self._warn_bad) != warn0:
-            return False
-        return bool(np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()
-                    and np.abs(d.qvel).max() < 1e3)
+        # MuJoCo answers a bad qpos/qvel/qacc by resetting the data and counting a
+        # warning; a NaN velocity fails the comparison too.
+        bad = int(d.warning.number[self._warn_bad].sum())
+        return bool(bad == 0 and np.abs(d.qvel).max() < 1e3)
 
     def switch_stance(self) -> None:
         """Pass stance to the other foot, pinned flat where its ankle is."""

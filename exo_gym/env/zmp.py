@@ -43,17 +43,18 @@ def com_accelerations(chain: Chain, data: mujoco.MjData) -> tuple[np.ndarray, np
     alpha_y : ndarray, shape (n,)
         Angular acceleration about y (rad/s^2).
     """
-    ids = chain.body_ids
-    r = data.xipos[ids]
-    c = data.subtree_com[chain.model.body_rootid[ids]]
-    cvel = data.cvel[ids]
-    cacc = data.cacc[ids]
+    b = chain.body_slice
+    r = data.xipos[b]
+    # Every body of a foot-rooted chain has the stance foot as its root.
+    c = data.subtree_com[chain.root_body]
+    cvel = data.cvel[b]
+    cacc = data.cacc[b]
     # Planar model: every angular velocity is (0, w, 0), so w x p = (w p_z, 0, -w p_x).
     w, dw = cvel[:, 1], cacc[:, 1]
-    rx, rz = r[:, 0] - c[:, 0], r[:, 2] - c[:, 2]
+    rx, rz = r[:, 0] - c[0], r[:, 2] - c[2]
     vx = cvel[:, 3] + w * rz
     vz = cvel[:, 5] - w * rx
-    a = np.empty((ids.size, 3))
+    a = np.empty((r.shape[0], 3))
     a[:, 0] = cacc[:, 3] + dw * rz + w * vz
     a[:, 1] = 0.0
     a[:, 2] = cacc[:, 5] - dw * rx - w * vx
@@ -76,9 +77,9 @@ def zmp_multibody(chain: Chain, data: mujoco.MjData) -> float:
         World x of the ZMP (m).
     """
     r, a, alpha = com_accelerations(chain, data)
-    m = chain.mass
-    num = np.dot(m, a[:, 2] * r[:, 0]) - np.dot(m, a[:, 0] * r[:, 2]) - np.dot(chain.inertia_y,
-                                                                                  alpha)
+    m = chain.body_mass
+    num = np.dot(m, a[:, 2] * r[:, 0]) - np.dot(m, a[:, 0] * r[:, 2]) - np.dot(
+        chain.body_inertia_y, alpha)
     den = np.dot(m, a[:, 2])
     return float(num / den) if den > 1e-9 else float("nan")
 

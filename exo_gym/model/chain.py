@@ -43,6 +43,10 @@ class Chain:
         self.mass = model.body_mass[self.body_ids].copy()
         self.inertia_y = model.body_inertia[self.body_ids, 1].copy()
         self.total_mass = float(self.mass.sum())
+        # All bodies but the world, in MuJoCo's order: a slice reads without copying.
+        self.body_slice = slice(1, model.nbody)
+        self.body_mass = model.body_mass[1:].copy()
+        self.body_inertia_y = model.body_inertia[1:, 1].copy()
         self._ix = np.ix_(self.dadr, self.dadr)
 
     def set_state(self, data: mujoco.MjData, q: np.ndarray, dq: np.ndarray) -> None:
