@@ -105,7 +105,8 @@ def test_default_trial_reproduces_code_defaults(policy: str) -> None:
 
 
 def _frame(**cols: object) -> pd.DataFrame:
-    row = {"rmse_deg": 0.0, "rmse_post_fault_deg": 0.0, "zmp_margin_min_mm": 80.0,
+    row = {"rmse_deg": 0.0, "rmse_post_fault_deg": 0.0, "zmp_margin_mean_mm": 200.0,
+           "zmp_outside_frac": 0.0,
            "effort_rms_nm": 0.0, "interaction_rms_n": 0.0, "fell": 0.0,
            "time_to_fall_s": math.nan, "n_steps": 500, "dt": 0.01}
     row.update(cols)
@@ -120,11 +121,14 @@ def test_objective_terms_follow_the_formula() -> None:
     assert j(rmse_deg=3.0, rmse_post_fault_deg=5.0) == pytest.approx(8.0)
     assert j(rmse_deg=3.0, rmse_post_fault_deg=math.nan) == pytest.approx(6.0)
     assert j(rmse_deg=1e6, rmse_post_fault_deg=1e6) == pytest.approx(2 * w.cap_deg)
-    # ZMP shortfall below the 50 mm target, linear, capped at twice the target.
-    assert j(zmp_margin_min_mm=50.0) == 0.0
-    assert j(zmp_margin_min_mm=25.0) == pytest.approx(0.5 * w.w_zmp)
-    assert j(zmp_margin_min_mm=-50.0) == pytest.approx(2.0 * w.w_zmp)
-    assert j(zmp_margin_min_mm=-5e4) == pytest.approx(2.0 * w.w_zmp)
+    # Mean-ZMP-margin shortfall below the target, linear, capped at twice the target.
+    target = w.zmp_target_mm
+    assert j(zmp_margin_mean_mm=target) == 0.0
+    assert j(zmp_margin_mean_mm=0.75 * target) == pytest.approx(0.25 * w.w_zmp)
+    assert j(zmp_margin_mean_mm=0.0) == pytest.approx(w.w_zmp)
+    assert j(zmp_margin_mean_mm=-target) == pytest.approx(2.0 * w.w_zmp)
+    assert j(zmp_margin_mean_mm=-5e4) == pytest.approx(2.0 * w.w_zmp)
+    assert j(zmp_outside_frac=0.05) == pytest.approx(0.05 * w.w_outside)
     # Effort and interaction per 50 N m and 50 N.
     assert j(effort_rms_nm=100.0) == pytest.approx(2.0 * w.w_effort)
     assert j(interaction_rms_n=25.0) == pytest.approx(0.5 * w.w_interaction)
@@ -136,8 +140,9 @@ def test_objective_terms_follow_the_formula() -> None:
     costs = [j(fell=1.0, time_to_fall_s=t) for t in times]
     assert all(a > b for a, b in itertools.pairwise(costs))
     # Terms add.
-    both = j(rmse_deg=2.0, rmse_post_fault_deg=4.0, zmp_margin_min_mm=0.0, effort_rms_nm=50.0)
-    assert both == pytest.approx(6.0 + w.w_zmp + w.w_effort)
+    both = j(rmse_deg=2.0, rmse_post_fault_deg=4.0, zmp_margin_mean_mm=0.0, effort_rms_nm=50.0,
+             zmp_outside_frac=0.1)
+    assert both == pytest.approx(6.0 + w.w_zmp + 0.1 * w.w_outside + w.w_effort)
 
 
 def test_objective_value_is_the_mean_and_counts_missing_episodes_as_failures() -> None:
@@ -146,7 +151,8 @@ def test_objective_value_is_the_mean_and_counts_missing_episodes_as_failures() -
                     _frame(rmse_deg=3.0, rmse_post_fault_deg=5.0)], ignore_index=True)
     assert objective_value(df, 2, w) == pytest.approx((2.0 + 8.0) / 2)
     assert objective_value(df, 3, w) == pytest.approx((10.0 + w.failure_value()) / 3)
-    worst = _frame(rmse_deg=1e9, rmse_post_fault_deg=1e9, zmp_margin_min_mm=-1e9,
+    worst = _frame(rmse_deg=1e9, rmse_post_fault_deg=1e9, zmp_margin_mean_mm=-1e9,
+                   zmp_outside_frac=1.0,
                    effort_rms_nm=1e9, interaction_rms_n=1e9, fell=1.0, time_to_fall_s=0.0)
     assert episode_objective(worst, w)[0] == pytest.approx(w.failure_value())
     with pytest.raises(ValueError, match="n_expected"):

@@ -150,8 +150,8 @@ class TuningProblem:
 
 
 SUMMARY_METRICS: tuple[str, ...] = (
-    "rmse_deg", "rmse_post_fault_deg", "zmp_margin_min_mm", "effort_rms_nm",
-    "interaction_rms_n", "fell",
+    "rmse_deg", "rmse_post_fault_deg", "zmp_margin_min_mm", "zmp_margin_mean_mm",
+    "zmp_outside_frac", "effort_rms_nm", "interaction_rms_n", "fell",
 )  # fmt: skip
 """Metrics whose episode means every trial records as user attributes ``mean_<name>``."""
 

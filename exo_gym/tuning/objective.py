@@ -5,7 +5,8 @@ Objective
 Per episode, from the benchmark metrics (:mod:`exo_gym.benchmark.metrics`)::
 
     J_e = rmse / 1 deg + post / 1 deg
-          + w_zmp * clip(zmp_target - zmp_margin_min_mm, 0, 2 zmp_target) / zmp_target
+          + w_zmp * clip(zmp_target - zmp_margin_mean_mm, 0, 2 zmp_target) / zmp_target
+          + w_outside * zmp_outside_frac
           + w_effort * effort_rms_nm / 50 N m + w_interaction * interaction_rms_n / 50 N
           + fell * (w_fall + w_fall_time * (1 - t_fall / T))
 
@@ -17,9 +18,14 @@ episodes (lower is better). Why these numbers (:class:`ObjectiveWeights`):
 
 * 1 deg of RMS tracking error is the unit; the post-fault error counts once more, since
   fault tolerance is what the benchmark ranks.
-* The ZMP term is zero while the smallest margin keeps ``zmp_target`` (50 mm, about a
-  third of the foot's half-length) and grows to ``2 w_zmp`` at ``-zmp_target``: losing the
-  whole 50 mm reserve costs as much as 2 deg of tracking (``w_zmp = 2``).
+* Balance is scored by the mean ZMP margin and the fraction of steps outside the support,
+  not by the smallest margin: on ExoFault-v0 the smallest margin is set by single-step
+  spikes of the multi-body ZMP at heel strike (-0.1 to -3 m in episodes that do not fall,
+  with 0.1-0.4 % of the steps outside), so any clipped term of it saturates and carries no
+  slope. The mean margin is about 90-120 mm in upright episodes; its term falls linearly
+  to zero at ``zmp_target = 150 mm``, beyond what upright episodes reach, so it keeps a
+  slope: centring the ZMP by 15 mm is worth 0.2 (``w_zmp = 2``) and a mean margin of zero
+  costs 2, like 2 deg of tracking. ``w_outside = 20``: 5 % of the steps outside the support cost 1.
 * 50 N m RMS torque and 50 N RMS cuff force each cost ``0.5``: they regularise the
   gains (high-gain chattering solutions) without outweighing a degree of tracking.
 * A fall costs ``w_fall = 10`` (more than any plausible gain in the other terms) plus up
@@ -85,9 +91,11 @@ class ObjectiveWeights:
     Parameters
     ----------
     w_zmp : float
-        Weight of the ZMP-margin shortfall, per ``zmp_target_mm`` of shortfall.
+        Weight of the mean-ZMP-margin shortfall, per ``zmp_target_mm`` of shortfall.
     zmp_target_mm : float
-        Margin (mm) below which the ZMP term starts, > 0.
+        Mean margin (mm) below which the ZMP term starts, > 0.
+    w_outside : float
+        Weight of the fraction of steps with the ZMP outside the support.
     w_effort, effort_scale_nm : float
         Weight per ``effort_scale_nm`` (N m) of RMS torque command.
     w_interaction, interaction_scale_n : float
@@ -101,7 +109,8 @@ class ObjectiveWeights:
     """
 
     w_zmp: float = 2.0
-    zmp_target_mm: float = 50.0
+    zmp_target_mm: float = 150.0
+    w_outside: float = 20.0
     w_effort: float = 0.5
     effort_scale_nm: float = 50.0
     w_interaction: float = 0.5
@@ -122,7 +131,7 @@ class ObjectiveWeights:
 
     def failure_value(self) -> float:
         """Objective of an episode that raised: every term at its cap, fall at t = 0."""
-        return (2.0 * self.cap_deg + 2.0 * self.w_zmp
+        return (2.0 * self.cap_deg + 2.0 * self.w_zmp + self.w_outside
                 + (self.w_effort + self.w_interaction) * self.cap_ratio
                 + self.w_fall + self.w_fall_time)
 
@@ -140,10 +149,11 @@ def episode_objective(metrics: Any, weights: ObjectiveWeights | None = None) -> 
     ----------
     metrics : pandas.DataFrame or mapping of str to array
         Rows are episodes; columns ``rmse_deg``, ``rmse_post_fault_deg``,
-        ``zmp_margin_min_mm``, ``effort_rms_nm``, ``interaction_rms_n``, ``fell``,
-        ``time_to_fall_s`` and the episode length, ``duration_s`` or ``n_steps`` and ``dt``.
-        NaN tracking, effort or ZMP values count at their caps; a NaN interaction force
-        (interaction disabled) counts as zero.
+        ``zmp_margin_mean_mm``, ``zmp_outside_frac``, ``effort_rms_nm``,
+        ``interaction_rms_n``, ``fell``, ``time_to_fall_s`` and the episode length,
+        ``duration_s`` or ``n_steps`` and ``dt``. NaN tracking, effort or ZMP values count
+        at their caps (a NaN outside fraction as all steps outside); a NaN interaction
+        force (interaction disabled) counts as zero.
     weights : ObjectiveWeights, optional
 
     Returns
@@ -157,9 +167,11 @@ def episode_objective(metrics: Any, weights: ObjectiveWeights | None = None) -> 
     post = np.where(np.isfinite(post), post, rmse)
     track = (np.minimum(np.nan_to_num(rmse, nan=w.cap_deg), w.cap_deg)
              + np.minimum(np.nan_to_num(post, nan=w.cap_deg), w.cap_deg))
-    shortfall = w.zmp_target_mm - _column(metrics, "zmp_margin_min_mm", math.nan)
+    shortfall = w.zmp_target_mm - _column(metrics, "zmp_margin_mean_mm", math.nan)
     shortfall = np.nan_to_num(shortfall, nan=2.0 * w.zmp_target_mm)
     zmp = w.w_zmp * np.clip(shortfall, 0.0, 2.0 * w.zmp_target_mm) / w.zmp_target_mm
+    outside = np.nan_to_num(_column(metrics, "zmp_outside_frac", math.nan), nan=1.0)
+    zmp = zmp + w.w_outside * np.clip(outside, 0.0, 1.0)
     effort = np.nan_to_num(_column(metrics, "effort_rms_nm", math.nan) / w.effort_scale_nm,
                            nan=w.cap_ratio)
     inter = np.nan_to_num(_column(metrics, "interaction_rms_n", 0.0) / w.interaction_scale_n,

@@ -263,7 +263,8 @@ def params_table(summary: Mapping[str, Any]) -> str:
 
 def _metrics_line(attrs: Mapping[str, Any]) -> str:
     keys = (("mean_rmse_deg", "RMSE {:.2f} deg"), ("mean_rmse_post_fault_deg",
-            "post-fault {:.2f} deg"), ("mean_zmp_margin_min_mm", "min ZMP margin {:.0f} mm"),
+            "post-fault {:.2f} deg"), ("mean_zmp_margin_mean_mm", "mean ZMP margin {:.0f} mm"),
+            ("mean_zmp_outside_frac", "ZMP outside {:.1%}"),
             ("mean_effort_rms_nm", "effort {:.1f} N m"),
             ("mean_interaction_rms_n", "cuff {:.1f} N"), ("mean_fell", "falls {:.0%}"))
     return ", ".join(f.format(attrs[k]) for k, f in keys if attrs.get(k) is not None)
