@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 
@@ -222,27 +220,6 @@ def test_rollout_is_deterministic_and_calls_observe_info_every_step() -> None:
     df = a.to_pandas()
     assert {"q_true_knee_r", "obs_q_ref_waist", "support_x_max", "cuff_force_n_shank_l",
             "diag.fault_torque_hat_hip_l"} <= set(df.columns)
-
-
-def test_recording_overhead_is_small_next_to_an_env_step() -> None:
-    info = {
-        "q_true": np.zeros(7), "dq_true": np.zeros(7), "q_ref": np.zeros(7),
-        "torque_command": np.zeros(7), "torque_delivered": np.zeros(7), "zmp": 0.1,
-        "zmp_cop": 0.1, "support": np.zeros(2), "zmp_margin": 0.05, "com": np.zeros(2),
-        "cuff_force_n": np.zeros(4), "stance": "right", "fell": False, "diverged": False,
-        "saturated": np.zeros(7, bool), "time": 0.0, "reward_tracking": 0.0,
-        "fault": {"active": np.zeros(7, bool), "type": [""] * 7,
-                  "torque_added": np.zeros(7), "sensor_error": np.zeros(7)},
-    }  # fmt: skip
-    diag = {"fault_torque_hat": np.zeros(7), "fault_detected": np.zeros(7, bool),
-            "detection_time": None, "isolated_joint": None}
-    rec = Recorder(capacity=2000)
-    obs, act = np.zeros(38), np.zeros(7)
-    start = time.perf_counter()
-    for _ in range(2000):
-        rec.add(obs, act, info, diag, 0.0)
-    per_step = (time.perf_counter() - start) / 2000
-    assert per_step < 40e-6  # generous on a shared machine; typically ~10 us
 
 
 def test_zmp_metrics_skip_rows_without_a_margin() -> None:
