@@ -91,7 +91,7 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
     bar = tqdm(total=len(jobs), desc="perf", disable=not progress)
     res: dict[str, Any] = {}
 
-    env = gym.make("ExoFault-v0", terminate_on_fall=False).unwrapped
+    env: Any = gym.make("ExoFault-v0", terminate_on_fall=False).unwrapped
     env.reset(seed=0)
     n_sub = env.config.n_substeps
     m, d = env.physics.model, env.physics.data

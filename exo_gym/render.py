@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import os
 from pathlib import Path
+from typing import Any
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -67,9 +68,10 @@ def render_episode(policy: str, scenario: str, seed: int, duration: float, fps: 
     pol = controllers.make(policy, env)
     obs, info = env.reset(seed=seed)
     pol.reset(seed=seed)
-    every = max(1, round(1.0 / (fps * env.unwrapped.dt)))
-    frames = [env.render()]
-    n = env.unwrapped.n_steps
+    u: Any = env.unwrapped
+    every = max(1, round(1.0 / (fps * u.dt)))
+    frames: list[Any] = [env.render()]
+    n = u.n_steps
     for k in tqdm(range(n), desc=f"render {policy}/{scenario}", unit="step", leave=False):
         action, _ = pol.predict(obs)
         obs, _, terminated, truncated, info = env.step(action)

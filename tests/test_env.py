@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import exo_gym  # noqa: F401
+import exo_gym
 from exo_gym.env.exo_env import OBSERVATION_STRUCTURE as S
 
 QUIET = {"friction": False, "interaction": False}

@@ -14,7 +14,7 @@ The environment only steps and reports: the physics lives in
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import mujoco
@@ -59,7 +59,7 @@ class ExoFaultEnv(gym.Env):
     :data:`exo_gym.joints.JOINT_NAMES`, bounded by the torque limits.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 30}
 
     def __init__(self, **kwargs: Any) -> None:
         cfg: EnvConfig = make_config(**kwargs)
@@ -111,12 +111,12 @@ class ExoFaultEnv(gym.Env):
         self._zero = np.zeros(N_JOINTS)
         self._intent: HumanIntent | None = None
         self._fell = False
+        self._last_zmp: dict[str, Any] = dict(self._NO_ZMP)
 
     # ------------------------------------------------------------ construction
     def _plant_models(self, perturbation: Any) -> tuple[dict[str, mujoco.MjModel],
                                                          dict[str, mujoco.MjModel]]:
         """Pinned plant pair and its floating-root twin (for the impact map)."""
-        cfg = self.config
         if perturbation is None or perturbation.is_identity:
             if self._plant_cache is None:
                 self._plant_cache = self._compile(self.body, self._joint_params)
@@ -133,8 +133,9 @@ class ExoFaultEnv(gym.Env):
 
     def _compile(self, body: Any, jp: JointParams) -> tuple[dict[str, mujoco.MjModel],
                                                             dict[str, mujoco.MjModel]]:
-        kw = {"joints": jp, "friction": self.config.friction, "timestep_s": self._timestep}
-        return compile_pair(body, **kw), compile_pair(body, floating=True, **kw)
+        fr, ts = self.config.friction, self._timestep
+        return (compile_pair(body, joints=jp, friction=fr, timestep_s=ts),
+                compile_pair(body, joints=jp, friction=fr, timestep_s=ts, floating=True))
 
     @property
     def time(self) -> float:
@@ -179,7 +180,7 @@ class ExoFaultEnv(gym.Env):
         self._k = 0
         self._neg_margin_s = 0.0
         self._fell = False
-        self._last_zmp = dict(ExoFaultEnv._last_zmp)
+        self._last_zmp = dict(self._NO_ZMP)
         q_meas = self.fault_engine.sensor(0.0, q0)
         # Seed the encoder difference so the first velocity reading is the true one.
         self._q_meas_prev = q_meas - dq0 * self.dt
@@ -271,8 +272,9 @@ class ExoFaultEnv(gym.Env):
         return {"zmp": zmp_mb, "zmp_cop": zmp_cop, "support": support,
                 "zmp_margin": margin, "double_support": double}
 
-    _last_zmp: dict[str, Any] = {"zmp": np.nan, "zmp_cop": np.nan, "support": (np.nan, np.nan),
-                                 "zmp_margin": np.nan, "double_support": True}
+    _NO_ZMP: ClassVar[dict[str, Any]] = {"zmp": np.nan, "zmp_cop": np.nan,
+                                         "support": (np.nan, np.nan), "zmp_margin": np.nan,
+                                         "double_support": True}
 
     def _info(self, tau_cmd: np.ndarray, tau_del: np.ndarray, saturated: np.ndarray, *,
               switched: bool, diverged: bool, reward_terms: dict[str, float]) -> dict[str, Any]:

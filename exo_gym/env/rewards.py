@@ -67,6 +67,6 @@ class RewardTerms:
             "tracking": wt * math.exp(-mse / TRACKING_SCALE_RAD**2),
             "zmp": wz * min(1.0, max(-1.0, margin_m / ZMP_SCALE_M)),
             "effort": -we * float(np.dot(u, u)) / u.size,
-            "interaction": -wi * min(float(cuff_force_n.sum()) / (cuff_force_n.size * FORCE_SCALE_N),
-                                     1.0),
+            "interaction": -wi * min(
+                float(cuff_force_n.sum()) / (cuff_force_n.size * FORCE_SCALE_N), 1.0),
         }
