@@ -184,3 +184,87 @@ def test_detector_flags_latch_and_reset_clears() -> None:
 def test_detector_rejects_nonpositive_thresholds() -> None:
     with pytest.raises(ValueError, match="thresholds"):
         make_detector(thresholds=np.zeros(N_JOINTS))
+
+
+def test_torque_form_estimates_the_unknown_torque_of_a_coupled_plant() -> None:
+    # Two joints, M strongly coupled and badly scaled (like stance vs swing leg), an
+    # unknown torque step D on the light joint only. With z^ in torque units
+    # (x2^' = f + M^-1 z^), z^ converges to D on both joints: no spill-over remains.
+    m = np.array([[50.0, 4.0], [4.0, 0.5]])
+    m_inv = np.linalg.inv(m)
+    d_tau = np.array([0.0, 5.0])
+    lip_tau = np.full(2, 200.0)
+    obs = SuperTwistingObserver(lip_tau * np.diag(m_inv), DT)
+    x, v = np.zeros(2), np.zeros(2)
+    obs.reset(x.copy(), v.copy())
+    n_sub = 10
+    for _ in range(800):
+        obs.update(x, np.zeros(2), lip_tau * np.diag(m_inv), input_map=m_inv,
+                   input_rate=1.1 * lip_tau)
+        for _ in range(n_sub):
+            v = v + DT / n_sub * (m_inv @ d_tau)
+            x = x + DT / n_sub * v
+    # Slew 1.1 L_tau = 220 N m/s reaches 5 N m in ~25 ms; the band is O(L_tau dt).
+    np.testing.assert_allclose(obs.z, d_tau, atol=10.0 * 200.0 * DT)
+    # The acceleration estimate is the joint acceleration the unknown torque causes.
+    true_acc = m_inv @ d_tau
+    assert np.abs(obs.acceleration - true_acc).max() < 0.1 * np.abs(true_acc).max()
+
+
+def test_restart_keeps_the_unknown_input_estimate() -> None:
+    obs = SuperTwistingObserver(np.full(2, 50.0), DT)
+    obs.reset(np.zeros(2), np.zeros(2))
+    for k in range(200):
+        obs.update(np.full(2, 0.5 * 2.0 * (k * DT) ** 2), np.zeros(2))   # d = 2 rad/s^2
+    z = obs.z.copy()
+    obs.restart(np.array([1.0, 2.0]), np.array([3.0, 4.0]))
+    np.testing.assert_array_equal(obs.x1, [1.0, 2.0])
+    np.testing.assert_array_equal(obs.x2, [3.0, 4.0])
+    np.testing.assert_array_equal(obs.z, z)
+    obs.restart(np.zeros(2), z=np.ones(2))
+    np.testing.assert_array_equal(obs.x2, [3.0, 4.0])
+    np.testing.assert_array_equal(obs.z, np.ones(2))
+
+
+def test_hold_blanks_detection_and_freezes_the_residual() -> None:
+    det = make_detector()
+    r = np.zeros(N_JOINTS)
+    r[1] = 3.0
+    for k in range(200):
+        det.update(r, k * DT)
+    before = det.residual.copy()
+    big = np.full(N_JOINTS, 100.0)
+    for k in range(200, 300):                       # 100 ms blank, far above thresholds
+        det.update(big, k * DT, hold=True)
+    np.testing.assert_array_equal(det.residual, before)
+    assert not det.flags.any()
+    # After the blank the dwell count starts afresh.
+    for k in range(300, 300 + 19):
+        det.update(big, k * DT)
+    assert not det.flags.any()
+    det.update(big, 0.32)
+    assert det.flags.all()
+
+
+def test_delayed_isolation_picks_the_largest_normalised_residual() -> None:
+    # A neighbour with a low threshold crosses first (spill-over); the faulty joint
+    # settles higher relative to its threshold. isolation_s > 0 isolates the latter,
+    # isolation_s = 0 the former (first crossing).
+    thr = np.full(N_JOINTS, 10.0)
+    thr[JOINT_INDEX["hip_r"]] = 2.0
+    out = {}
+    for iso in (0.0, 0.1):
+        det = make_detector(thresholds=thr, isolation_s=iso)
+        for k in range(600):
+            t = k * DT
+            r = np.zeros(N_JOINTS)
+            if t >= 0.2:
+                r[JOINT_INDEX["hip_r"]] = 4.0 if t < 0.25 else 1.0     # brief spill-over
+            if t >= 0.22:
+                r[JOINT_INDEX["knee_r"]] = 30.0
+            det.update(r, t)
+        out[iso] = det.isolated_joint
+        assert det.detection_time == pytest.approx(0.22, abs=1.5 * DT)
+    assert out == {0.0: "hip_r", 0.1: "knee_r"}
+    with pytest.raises(ValueError, match="isolation_s"):
+        make_detector(isolation_s=-1.0)

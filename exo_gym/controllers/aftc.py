@@ -14,17 +14,36 @@ observer's model acceleration f = M^-1 (tau - h^).
 
 Choices (named parameters):
 
-* ``velocity_source = "observer"``: the control uses the observer's velocity x2^, the
-  filter-free velocity estimate the paper cites as the observer's first advantage, in
-  place of the encoder's finite difference; ``"measured"`` uses the latter.
-* ``accel_source = "observer"``: S3 uses the observer's acceleration f + z^.
-* ``observer_lipschitz`` is a bound on the rate of change of the unknown *torque*
-  (N m/s). The observer works in accelerations, so its L is L_tau / M^_ii at each
-  step: in the pinned model the stance ankle carries the whole body and its inertia
-  is about a thousand times its swing inertia, and no fixed acceleration bound suits
-  both phases.
-* FDI (:mod:`exo_gym.controllers.fdi`): thresholds ``fdi_threshold`` (N m), calibrated
-  by :func:`exo_gym.controllers.fdi.calibrate_thresholds`; the default is conservative.
+* ``observer_input = "torque"``: the unknown input is estimated as a joint torque,
+  x2^' = f + a2 sig^(1/2)(w) + M^-1 z^, z^' = 1.1 L_tau sign(w), so M^ z^ of the
+  paper's form is z^ itself. In the pinned model the stance leg's inertia is hundreds
+  of times the swing leg's and M^ is strongly coupled: a per-joint acceleration bound
+  L_tau / M^_ii (the literal form, ``"acceleration"``) is violated on the stance joints
+  by the other joints' torques, and M^ z^ amplifies the stance joints' acceleration
+  error. With V = e^T M^-1 e / 2 for the torque error e, the sign injection of the
+  torque form decreases V whatever the coupling.
+* ``velocity_source = "measured"``: the control uses the encoder finite difference;
+  ``"observer"`` uses x2^ (the filter-free estimate the paper cites), which carries the
+  observer's chatter into the velocity feedback.
+* ``accel_source = "observer"``: S3 uses the observer's acceleration f + M^-1 z^.
+* ``observer_lipschitz`` L_tau bounds the rate of change of the unknown torque (N m/s).
+
+Stance-switch safeguards (the env changes the model and passes the velocities
+through a heel-strike impact map every half stride; ``Controller.steps_since_switch``):
+
+* ``switch_z`` (default ``"torque"``): on the step the stance flag changes, x1^ is
+  restarted on the measured angle and the torque estimate is kept (a fault torque is a
+  property of the joint, not of the model rooted at one foot).
+* One step later, the first velocity reading after the impact, x1^ and x2^ restart on
+  the measurement (no fixed parameter: set by the env's backward-difference velocity).
+* ``switch_blank_s`` (default 0.08 s): while the observer reconverges, detection is
+  blanked, the residual is held and the law cancels the held, filtered estimate (and
+  S3 uses the model acceleration with it) instead of the live one.
+* PFTC's ``switch_freeze_s`` (A^ not adapted) applies too.
+
+FDI (:mod:`exo_gym.controllers.fdi`): thresholds ``fdi_threshold`` (N m), calibrated
+by :func:`exo_gym.controllers.fdi.calibrate_thresholds`; ``envs/params/aftc.yaml``
+holds the calibrated values and their provenance.
 """
 
 from __future__ import annotations
@@ -35,7 +54,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from exo_gym.controllers.base import Measurement
-from exo_gym.controllers.fdi import FaultDetector
+from exo_gym.controllers.fdi import FaultDetector, is_noisy_scenario
 from exo_gym.controllers.observer import DISCRETISATIONS, SuperTwistingObserver
 from exo_gym.controllers.params import ParamsBase, SearchDim, document, spec
 from exo_gym.controllers.pftc import PFTC, PFTCParams
@@ -57,25 +76,53 @@ class AFTCParams(PFTCParams):
         choices=("observer", "difference", "model"),
         doc="joint acceleration for S3: observer estimate f + z^ "
         "(default), filtered finite difference, or model"))
-    velocity_source: str = field(default="observer", metadata=spec(
+    velocity_source: str = field(default="measured", metadata=spec(
         unit="-", choices=("observer", "measured"),
-        doc="joint velocity used by the control law: observer's "
-        "x2^ or the encoder finite difference"))
+        doc="joint velocity used by the control law: observer's x2^ or the encoder "
+            "finite difference (default: on ExoFault-v0's noise-free encoders at 1 kHz "
+            "the difference is clean, while x2^ carries the observer's chatter into the "
+            "velocity feedback; under the paper's torque noise the observer velocity "
+            "doubled the torque variation and lost balance on 2 of 5 seeds)"))
     compensate: bool = field(default=True, metadata=spec(
         unit="-", choices=(True, False),
         doc="subtract the estimated fault torque M^ z^ (eq. 10); "
         "False leaves the observer and FDI running on the PFTC law"))
-    observer_lipschitz: Any = field(default=2000.0, metadata=spec(
+    observer_lipschitz: Any = field(default=200.0, metadata=spec(
         unit="N m/s", per_joint=True, gt=0.0,
-        doc="bound on the rate of change of the unknown torque; "
-        "observer L = this / M^_ii (Levant gains)",
+        doc="bound L_tau on the rate of change of the unknown torque: z^ slews at "
+            "1.1 L_tau (a 20 N m step is tracked in about 0.1 s) and chatters by about "
+            "1.1 L_tau dt; the position and velocity layers use L_i = L_tau (M^-1)_ii "
+            "(acceleration form: L_tau / M^_ii). 200 N m/s: on ExoFault-v0 2000 "
+            "chattered by several N m and 100 tracked a step too slowly",
         search=SearchDim(20.0, 5000.0, log=True, per_joint=True)))
+    observer_input: str = field(default="torque", metadata=spec(
+        unit="-", choices=("torque", "acceleration"),
+        doc="unknown-input coordinates of the observer: 'torque' z^ is a joint "
+            "torque, x2^' = f + inj2 + M^-1 z^, z^' = 1.1 L_tau sign(w) (the coupling "
+            "of the pinned model handled by M^-1); 'acceleration' the paper's literal "
+            "form, z^ an acceleration with L = L_tau / M^_ii, fault torque M^ z^"))
     observer_discretisation: str = field(default="taylor", metadata=spec(
         unit="-", choices=DISCRETISATIONS,
         doc="observer integration scheme (observer module)"))
     fdi_threshold: Any = field(default=25.0, metadata=spec(
         unit="N m", per_joint=True, gt=0.0,
         doc="detection threshold T_i on the filtered |M^ z^|"))
+    fdi_threshold_noisy: Any = field(default=25.0, metadata=spec(
+        unit="N m", per_joint=True, gt=0.0,
+        doc="detection thresholds used when the env's scenario card has torque noise or "
+            "model uncertainty (calibrated on such a fault-free card)"))
+    fdi_condition: str = field(default="auto", metadata=spec(
+        unit="-", choices=("auto", "clean", "noisy"),
+        doc="which threshold set applies: 'auto' reads the noise and uncertainty levels "
+            "(never the faults) of env.unwrapped.scenario, the operating condition the "
+            "thresholds were calibrated for; 'clean' fdi_threshold; 'noisy' "
+            "fdi_threshold_noisy"))
+    fdi_isolation_s: float = field(default=0.1, metadata=spec(
+        unit="s", ge=0.0,
+        doc="isolation is decided this long after the first flag, as the flagged joint "
+            "with the largest |r_i|/T_i (0: the first joint to cross). A torque step on "
+            "one joint spills into its neighbours' estimates for about step / (1.1 "
+            "L_tau) (0.1 s for 20 N m at the default L_tau)"))
     fdi_dwell_s: float = field(default=0.03, metadata=spec(
         unit="s", ge=0.0,
         doc="time above threshold before a joint is flagged"))
@@ -88,6 +135,18 @@ class AFTCParams(PFTCParams):
         doc="cut-off of the low-pass filter on M^ z^ that gives fault_torque_hat "
             "and the FDI residual (the raw estimate carries the observer's sampling "
             "chatter, about +-1.1 L_tau dt)"))
+    switch_blank_s: float = field(default=0.08, metadata=spec(
+        unit="s", ge=0.0,
+        doc="stance-switch safeguard: for this long after the stance flag changes, "
+            "detection is blanked and the residual (fault_torque_hat) and the cancelled "
+            "torque are held at their pre-switch values, while the observer reconverges "
+            "on the new model and through the impact's velocity jump; 0 disables"))
+    switch_z: str = field(default="torque", metadata=spec(
+        unit="-", choices=("torque", "keep", "zero"),
+        doc="stance-switch safeguard: what z^ becomes when the model changes: "
+            "'torque' keeps the torque estimate M^ z^ (z^ re-expressed in the new "
+            "model, the fault torque being a property of the joint), 'keep' keeps the "
+            "acceleration z^, 'zero' forgets it"))
 
 
 class AFTC(PFTC):
@@ -102,8 +161,20 @@ class AFTC(PFTC):
         p = self.params
         self._l_tau = p.vec("observer_lipschitz")
         self.observer = SuperTwistingObserver(self._l_tau, self.dt, p.observer_discretisation)
-        self.fdi = FaultDetector(p.vec("fdi_threshold"), p.fdi_dwell_s, p.fdi_warmup_s,
-                                 self.dt, p.fdi_filter_hz)
+        self.fdi = FaultDetector(self._thresholds(), p.fdi_dwell_s, p.fdi_warmup_s,
+                                 self.dt, p.fdi_filter_hz, p.fdi_isolation_s)
+        self._blank_steps = round(p.switch_blank_s / self.dt)
+        self._torque_input = p.observer_input == "torque"
+        self._a3_tau = 1.1 * self._l_tau
+
+    def _thresholds(self) -> np.ndarray:
+        """The threshold set for the env's operating condition (``fdi_condition``)."""
+        p = self.params
+        noisy = p.fdi_condition == "noisy"
+        if p.fdi_condition == "auto":
+            noisy = bool(is_noisy_scenario(self._env))
+        self.fdi_noisy = noisy
+        return p.vec("fdi_threshold_noisy" if noisy else "fdi_threshold")
 
     def _reset_state(self) -> None:
         super()._reset_state()
@@ -112,32 +183,73 @@ class AFTC(PFTC):
         self._m = np.eye(N_JOINTS)
         self._h = np.zeros(N_JOINTS)
         self._fault_raw = np.zeros(N_JOINTS)
+        self._blank = False
 
     def _control(self, meas: Measurement) -> np.ndarray:
         obs = self.observer
         if not obs.initialised:
             obs.reset(meas.q, meas.dq)
         p = self.params
+        since = self.steps_since_switch
+        if since == 1:
+            # First velocity reading after the impact: restart x1^, x2^ on the
+            # measurement (the jump would otherwise be chased by the injections).
+            obs.restart(meas.q, meas.dq)
         dq = obs.x2 if p.velocity_source == "observer" else meas.dq
         m, h = self.nominal.dynamics(meas.q, dq, meas.stance)
+        if since == 0:
+            self._on_switch(meas, m)
         self._m, self._h = m, h
+        self._blank = since is not None and since < self._blank_steps
         if p.accel_source == "observer":
-            acc = obs.acceleration if self.step_count > 0 else meas.ddq_ref
+            if self.step_count == 0:
+                acc = meas.ddq_ref
+            elif self._blank:
+                # The observer's acceleration is unreliable while it reconverges: use
+                # the model with the held torque estimate.
+                acc = np.linalg.solve(m, self.last_action + self.fdi.residual - h)
+            else:
+                acc = obs.acceleration
         else:
             acc = self._acceleration(meas, m, h, dq)
         tau = self._sliding_torque(meas, dq, acc, m, h)
         if p.compensate:
-            tau = tau - m @ obs.z
+            tau = tau - (self.fdi.residual if self._blank else self._torque_estimate(m))
         return tau
+
+    def _torque_estimate(self, m: np.ndarray) -> np.ndarray:
+        """Unfiltered fault-torque estimate (N m): z^, or M^ z^ in acceleration form."""
+        z = self.observer.z
+        return z.copy() if self._torque_input else m @ z
+
+    def _on_switch(self, meas: Measurement, m_new: np.ndarray) -> None:
+        """The stance flag changed: new model; restart x1^, set z^ (``switch_z``)."""
+        obs = self.observer
+        mode = self.params.switch_z
+        if mode == "zero":
+            z = np.zeros(N_JOINTS)
+        elif (mode == "torque") == self._torque_input:
+            z = obs.z                                      # already in the kept units
+        elif mode == "torque":
+            z = np.linalg.solve(m_new, self._m @ obs.z)    # acceleration form, keep M^ z^
+        else:
+            z = m_new @ np.linalg.solve(self._m, obs.z)    # torque form, keep M^-1 z^
+        obs.restart(meas.q, z=z)
 
     def _after_clip(self, meas: Measurement, tau_raw: np.ndarray,
                     tau_applied: np.ndarray) -> None:
         self._integrate(tau_raw)
         m, h = self._m, self._h
-        f = np.linalg.solve(m, tau_applied - h)
-        self.observer.update(meas.q, f, self._l_tau / np.diag(m))
-        self._fault_raw = m @ self.observer.z
-        self.fdi.update(self._fault_raw, self.time_s)
+        if self._torque_input:
+            m_inv = np.linalg.inv(m)
+            f = m_inv @ (tau_applied - h)
+            self.observer.update(meas.q, f, self._l_tau * np.diag(m_inv), input_map=m_inv,
+                                 input_rate=self._a3_tau)
+        else:
+            f = np.asarray(np.linalg.solve(m, tau_applied - h), dtype=float)
+            self.observer.update(meas.q, f, self._l_tau / np.diag(m))
+        self._fault_raw = self._torque_estimate(m)
+        self.fdi.update(self._fault_raw, self.time_s, hold=self._blank)
 
     def diagnostics(self) -> dict[str, Any]:
         """PFTC signals plus ``dq_hat`` (rad/s), ``z_hat`` (rad/s^2), ``fault_torque_hat``

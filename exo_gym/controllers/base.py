@@ -79,6 +79,7 @@ class Controller:
             raise TypeError(f"{self.name} expects {self.Params.__name__}, "
                             f"got {type(params).__name__}")
         base = getattr(env, "unwrapped", env)
+        self._env = base
         self.params = params
         self.nominal = base.nominal
         self.dt = float(base.dt)
@@ -116,6 +117,8 @@ class Controller:
         """
         self.last_action = np.zeros(N_JOINTS)
         self.step_count = 0
+        self._stance_prev: str | None = None
+        self._switch_step: int | None = None
         self._reset_state()
 
     def predict(self, obs: np.ndarray, state: Any = None, episode_start: Any = None,
@@ -149,6 +152,9 @@ class Controller:
                 raise ValueError(f"obs batch must hold one observation, got shape {arr.shape}")
             arr = arr[0]
         meas = self.parse(arr)
+        if self._stance_prev is not None and meas.stance != self._stance_prev:
+            self._switch_step = self.step_count
+        self._stance_prev = meas.stance
         tau = self._control(meas)
         # np.minimum/np.maximum: same result as np.clip, several times faster on 7 values.
         self.last_action = np.minimum(np.maximum(tau, -self.torque_limits), self.torque_limits)
@@ -169,6 +175,19 @@ class Controller:
     def time_s(self) -> float:
         """Time of the current step (s) since reset."""
         return self.step_count * self.dt
+
+    @property
+    def steps_since_switch(self) -> int | None:
+        """Control periods since the stance flag last changed (0 on the step it changes;
+        None if it has not changed since reset).
+
+        At a stance switch the env changes the model (the other foot becomes the root)
+        and passes the joint velocities through the heel-strike impact map. The flag
+        changes on the first observation after the switch; that observation's velocity
+        (a backward difference of encoder angles) is still the pre-impact one, the next
+        one (``steps_since_switch == 1``) is the first after the jump.
+        """
+        return None if self._switch_step is None else self.step_count - self._switch_step
 
     def parse(self, obs: np.ndarray) -> Measurement:
         """Split a flat observation into a :class:`Measurement`."""

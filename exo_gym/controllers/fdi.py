@@ -10,7 +10,9 @@ Thresholds are calibrated, not typed in (:func:`calibrate_thresholds`): run
 fault-free episodes of the scenario (same noise, same model uncertainty, same
 controller), take each joint's largest residual after the observer's warm-up, and
 multiply by a margin. :func:`store_thresholds` writes them into the ``aftc`` parameter
-set (``envs/params/aftc.yaml``, key ``fdi_threshold``), with their provenance.
+set (``envs/params/aftc.yaml``), with their provenance: key ``fdi_threshold`` for a
+noise-free card, ``fdi_threshold_noisy`` for a card with torque noise or model
+uncertainty (the AFTC picks the set matching its env's card, ``fdi_condition``).
 :func:`calibrate_scenario` does both for a fault-free scenario card of ExoFault-v0;
 from a shell: ``python -m exo_gym.controllers.fdi --scenario nominal --seeds 0 1 2``.
 """
@@ -42,10 +44,19 @@ class FaultDetector:
         Update period (s).
     filter_hz : float
         Cut-off (Hz) of the first-order low-pass filter on the residual.
+    isolation_s : float
+        0: isolate the first joint to cross (the method notes' rule). > 0: decide this
+        long after the first detection, as the flagged joint with the largest
+        |r_i| / T_i then. In a coupled model a torque step on one joint spills into
+        its neighbours' estimates for the observer's convergence time; the first to
+        cross may be a neighbour with a lower threshold.
     """
 
     def __init__(self, thresholds: np.ndarray, dwell_s: float, warmup_s: float, dt: float,
-                 filter_hz: float) -> None:
+                 filter_hz: float, isolation_s: float = 0.0) -> None:
+        if not isolation_s >= 0.0:
+            raise ValueError(f"isolation_s must be >= 0 s, got {isolation_s}")
+        self.isolation_s = float(isolation_s)
         self.thresholds = np.asarray(thresholds, dtype=float).reshape(N_JOINTS)
         if np.any(self.thresholds <= 0.0):
             raise ValueError(f"fdi thresholds must be > 0 N m, got {self.thresholds}")
@@ -64,7 +75,7 @@ class FaultDetector:
         self._crossed = np.full(N_JOINTS, np.inf)   # start of the current run above T (s)
         self._started = False
 
-    def update(self, fault_torque: np.ndarray, t: float) -> None:
+    def update(self, fault_torque: np.ndarray, t: float, hold: bool = False) -> None:
         """Filter the new estimate and update the flags.
 
         Parameters
@@ -73,7 +84,14 @@ class FaultDetector:
             Fault-torque estimate M^ z^ (N m).
         t : float
             Time (s) since reset.
+        hold : bool
+            Blanking: keep the residual at its last value, ignore ``fault_torque``,
+            flag nothing and restart every dwell count (used right after a stance
+            switch, while the observer reconverges on the new model).
         """
+        if hold and self._started:
+            self._crossed[:] = np.inf
+            return
         if not self._started:
             self.residual = np.array(fault_torque, dtype=float)
             self._started = True
@@ -84,19 +102,26 @@ class FaultDetector:
         above = np.abs(self.residual) > self.thresholds
         self._crossed = np.where(above, np.minimum(self._crossed, t), np.inf)
         new = above & ~self.flags & (t - self._crossed >= self.dwell_s - 1e-9)
-        if not new.any():
-            return
-        if self.detection_time is None:
-            self.detection_time = float(t)
-            first = self._crossed == self._crossed[new].min()
-            cand = np.flatnonzero(new & first)
-            ratio = np.abs(self.residual[cand]) / self.thresholds[cand]
-            self.isolated = int(cand[np.argmax(ratio)])
-        self.flags = self.flags | new
+        if new.any():
+            if self.detection_time is None:
+                self.detection_time = float(t)
+                if self.isolation_s == 0.0:
+                    first = self._crossed == self._crossed[new].min()
+                    self.isolated = self._largest_ratio(new & first)
+            self.flags = self.flags | new
+        if (self.isolated is None and self.detection_time is not None
+                and t - self.detection_time >= self.isolation_s - 1e-9):
+            self.isolated = self._largest_ratio(self.flags)
+
+    def _largest_ratio(self, mask: np.ndarray) -> int:
+        cand = np.flatnonzero(mask)
+        ratio = np.abs(self.residual[cand]) / self.thresholds[cand]
+        return int(cand[np.argmax(ratio)])
 
     @property
     def isolated_joint(self) -> str | None:
-        """Name of the isolated joint, or None before detection."""
+        """Name of the isolated joint, or None before detection (and, with
+        ``isolation_s > 0``, before the isolation decision)."""
         return None if self.isolated is None else JOINT_NAMES[self.isolated]
 
 
@@ -176,7 +201,7 @@ def _check_fault_free(info: dict, seed: int, step: int) -> None:
 
 
 def store_thresholds(thresholds: np.ndarray, path: str | Path | None = None,
-                     **provenance: Any) -> Path:
+                     key: str = "fdi_threshold", **provenance: Any) -> Path:
     """Write calibrated thresholds into the ``aftc`` parameter set.
 
     Parameters
@@ -185,6 +210,9 @@ def store_thresholds(thresholds: np.ndarray, path: str | Path | None = None,
         T_i (N m) from :func:`calibrate_thresholds`.
     path : str or Path, optional
         Target file; default ``envs/params/aftc.yaml``. Other values there are kept.
+    key : {"fdi_threshold", "fdi_threshold_noisy"}
+        Parameter to set: the thresholds of noise-free scenarios, or of scenarios with
+        torque noise or model uncertainty (see ``AFTCParams.fdi_condition``).
     **provenance
         How they were obtained (scenario, seeds, margin, warmup_s, ...); stored under
         ``fdi_threshold_provenance``.
@@ -200,8 +228,10 @@ def store_thresholds(thresholds: np.ndarray, path: str | Path | None = None,
     target = Path(path) if path is not None else params_dir() / "aftc.yaml"
     prov = {"procedure": "calibrate_thresholds: margin x max fault-free |residual| after warm-up",
             **provenance}
-    return write_param_file(target, {"fdi_threshold": [round(float(v), 4) for v in arr]},
-                            {"fdi_threshold_provenance": prov})
+    if key not in ("fdi_threshold", "fdi_threshold_noisy"):
+        raise ValueError(f"key must be 'fdi_threshold' or 'fdi_threshold_noisy', got {key!r}")
+    return write_param_file(target, {key: [round(float(v), 4) for v in arr]},
+                            {f"{key}_provenance": prov})
 
 
 def calibrate_scenario(scenario: str = "nominal", seeds: Iterable[int] = (0, 1, 2),
@@ -242,9 +272,33 @@ def calibrate_scenario(scenario: str = "nominal", seeds: Iterable[int] = (0, 1, 
                                lambda env: make("aftc", env, **aftc_params),
                                seeds, margin=margin, warmup_s=warmup_s)
     if store:
-        store_thresholds(thr, scenario=scenario, seeds=seeds, margin=margin,
+        from exo_gym.faults import load_scenario
+
+        card = load_scenario(scenario)
+        noisy = _is_noisy(card)
+        store_thresholds(thr, key="fdi_threshold_noisy" if noisy else "fdi_threshold",
+                         scenario=scenario, seeds=seeds, margin=margin,
                          warmup_s=warmup_s, duration_s=duration, aftc_params=aftc_params)
     return thr
+
+
+def _is_noisy(card: Any) -> bool:
+    """True if a scenario card has torque or encoder noise or model uncertainty."""
+    n, u = card.noise, card.uncertainty
+    levels = [n.torque, n.encoder_std, u.mass, u.inertia, u.com, u.friction]
+    return any(float(v) > 0.0 for v in levels)
+
+
+def is_noisy_scenario(env: Any) -> bool | None:
+    """Whether an env's scenario has noise or uncertainty (None if it has no card).
+
+    Reads only the card's noise and uncertainty levels, never its faults: the operating
+    condition the AFTC's thresholds were calibrated for.
+    """
+    card = getattr(getattr(env, "unwrapped", env), "scenario", None)
+    if card is None or not hasattr(card, "noise") or not hasattr(card, "uncertainty"):
+        return None
+    return _is_noisy(card)
 
 
 if __name__ == "__main__":

@@ -86,6 +86,7 @@ class SuperTwistingObserver:
         self.x2 = np.zeros(self.n)
         self.z = np.zeros(self.n)
         self.f_last = np.zeros(self.n)
+        self._bz = np.zeros(self.n)
         self.initialised = False
 
     def reset(self, x1: np.ndarray | None = None, x2: np.ndarray | None = None) -> None:
@@ -94,12 +95,37 @@ class SuperTwistingObserver:
         self.x2 = np.zeros(self.n) if x2 is None else np.array(x2, dtype=float)
         self.z = np.zeros(self.n)
         self.f_last = np.zeros(self.n)
+        self._bz = np.zeros(self.n)
         self.initialised = x1 is not None
+
+    def restart(self, x1: np.ndarray, x2: np.ndarray | None = None,
+                z: np.ndarray | None = None) -> None:
+        """Re-initialise the state to a measurement without forgetting z^.
+
+        Used when the plant changes discontinuously (a stance switch: new model, joint
+        velocities through an impact map) and the observer's own state would otherwise
+        have to reconverge through its injections, pumping z^.
+
+        Parameters
+        ----------
+        x1 : ndarray, shape (n,)
+            Measured position (rad).
+        x2 : ndarray, shape (n,), optional
+            Measured velocity (rad/s); x2^ unchanged if omitted.
+        z : ndarray, shape (n,), optional
+            New unknown-input estimate (rad/s^2); z^ unchanged if omitted.
+        """
+        self.x1 = np.array(x1, dtype=float)
+        if x2 is not None:
+            self.x2 = np.array(x2, dtype=float)
+        if z is not None:
+            self.z = np.array(z, dtype=float)
+        self.initialised = True
 
     @property
     def acceleration(self) -> np.ndarray:
         """Estimated joint acceleration f + z^ (rad/s^2) over the last update interval."""
-        return self.f_last + self.z
+        return self.f_last + self._bz
 
     def set_lipschitz(self, lipschitz: np.ndarray) -> None:
         """Replace the bound L (rad/s^3, per channel, positive) and hence the gains.
@@ -108,7 +134,9 @@ class SuperTwistingObserver:
         """
         self.a1, self.a2, self.a3 = _gains(lipschitz)
 
-    def update(self, y: np.ndarray, f: np.ndarray, lipschitz: np.ndarray | None = None) -> None:
+    def update(self, y: np.ndarray, f: np.ndarray, lipschitz: np.ndarray | None = None,
+               input_map: np.ndarray | None = None,
+               input_rate: np.ndarray | None = None) -> None:
         """Advance one period.
 
         Parameters
@@ -120,6 +148,14 @@ class SuperTwistingObserver:
             the period.
         lipschitz : ndarray, shape (n,), optional
             New bound L (rad/s^3) for this period (gains follow); unchanged if omitted.
+        input_map : ndarray, shape (n, n), optional
+            Unknown input expressed through a map B: x2^' = f + a2 sig^(1/2)(w) + B z^,
+            z^ then lives in the input's units (e.g. B = M^-1, z^ a joint torque in
+            N m). Omitted: B = I (the paper's form, z^ an acceleration).
+        input_rate : ndarray, shape (n,), optional
+            With ``input_map``: the gain a3 of z^' = a3 sign(w) in input units per
+            second (1.1 x the bound on the input's rate); default the a3 of
+            ``lipschitz``.
         """
         if lipschitz is not None:
             self.set_lipschitz(lipschitz)
@@ -127,16 +163,21 @@ class SuperTwistingObserver:
         e_o = y - self.x1
         w = self.a1 * np.abs(e_o) ** (2.0 / 3.0) * np.sign(e_o)
         inj2 = self.a2 * np.sqrt(np.abs(w)) * np.sign(w)
-        inj3 = self.a3 * np.sign(w)
+        a3 = self.a3 if input_rate is None else input_rate
+        inj3 = a3 * np.sign(w)
+        b = input_map
         if self.discretisation == "semi_implicit":
             self.z = self.z + dt * inj3
-            self.x2 = self.x2 + dt * (f + inj2 + self.z)
+            bz = self.z if b is None else b @ self.z
+            self.x2 = self.x2 + dt * (f + inj2 + bz)
             self.x1 = self.x1 + dt * (self.x2 + w)
         else:
             x2_old, z_old = self.x2, self.z
+            bz = z_old if b is None else b @ z_old
             self.x1 = self.x1 + dt * (x2_old + w)
             if self.discretisation == "taylor":
-                self.x1 = self.x1 + 0.5 * dt * dt * (f + z_old)
-            self.x2 = x2_old + dt * (f + inj2 + z_old)
+                self.x1 = self.x1 + 0.5 * dt * dt * (f + bz)
+            self.x2 = x2_old + dt * (f + inj2 + bz)
             self.z = z_old + dt * inj3
         self.f_last = np.asarray(f, dtype=float).copy()
+        self._bz = bz

@@ -29,6 +29,10 @@ Implementation notes (each a named parameter):
 * A^ only grows under the paper's law (noise keeps |v3| > 0). Options, off by default:
   ``dead_zone`` (no adaptation while |v3| < dead_zone) and ``sigma`` (leakage,
   A^' = |v3|/delta - sigma (A^ - A0)).
+* Stance switches (``switch_freeze_s``): the env changes the model and passes the
+  velocities through a heel-strike impact map. The finite-difference acceleration skips
+  the one sample that straddles the jump, and A^ is not adapted for ``switch_freeze_s``
+  after the stance flag changes (the jump in e' makes v3 spike, and A^ never decreases).
 * ``anti_windup``: the env clips the torque to +-torque_limits; while joint i is
   saturated its integral states (S1, int(xi3 v3 + v2), U_as, A^) are frozen, since
   integrating an error the actuator cannot act on only winds them up.
@@ -103,11 +107,13 @@ class PFTCParams(ParamsBase):
     a_hat0: Any = field(default=0.0, metadata=spec(
         unit="rad/s^2", per_joint=True, ge=0.0,
         doc="initial adaptive gain A^ after reset"))
-    eps: Any = field(default=0.2, metadata=spec(
+    eps: Any = field(default=0.5, metadata=spec(
         unit="rad/s", per_joint=True, gt=0.0,
         doc="floor on |e'| inside Xi (Xi^-1 is singular at e' = 0); it caps the gain at "
             "1/(k2 (p/q) eps^(p/q-1)). On ExoFault-v0 0.02 rad/s saturated the torque and "
-            "chattered; 0.1-0.5 rad/s tracked well",
+            "chattered; with the paper's 20 % command-proportional torque noise 0.2 and "
+            "0.35 rad/s amplified the noise until the ZMP left the foot on some seeds, "
+            "0.5 rad/s completed every seed",
         search=SearchDim(0.02, 1.0, log=True, per_joint=True)))
     dead_zone: Any = field(default=0.0, metadata=spec(
         unit="rad/s", per_joint=True, ge=0.0,
@@ -127,6 +133,13 @@ class PFTCParams(ParamsBase):
         doc="cut-off of the first-order filter on the "
         "finite-difference acceleration",
         search=SearchDim(5.0, 200.0, log=True)))
+    switch_freeze_s: float = field(default=0.05, metadata=spec(
+        unit="s", ge=0.0,
+        doc="stance-switch safeguard: for this long after the stance flag changes A^ "
+            "is not adapted. The heel-strike impact makes e' jump, so S3 (and v3) spike "
+            "for a few filter time constants; A^ only grows under the paper's law, and "
+            "each switch would ratchet it up. 50 ms covers the 40 Hz acceleration filter "
+            "and the loop's response to the jump; 0 disables"))
 
     coupled_search: ClassVar[dict] = {("p", "q"): SearchDim(choices=PQ_CHOICES)}
 
@@ -164,6 +177,7 @@ class PFTC(Controller):
         self._gamma = 1.0 - np.exp(-2.0 * np.pi * p.accel_filter_hz * self.dt)
         self._has_dead_zone = bool(np.any(self._dead_zone > 0.0))
         self._has_sigma = bool(np.any(self._sigma > 0.0))
+        self._freeze_steps = round(p.switch_freeze_s / self.dt)
 
     def _reset_state(self) -> None:
         z = np.zeros(N_JOINTS)
@@ -186,6 +200,10 @@ class PFTC(Controller):
             return np.linalg.solve(m, self.last_action - h)
         if self._dq_prev is None:
             self._acc = meas.ddq_ref.copy()
+        elif self.steps_since_switch == 1:
+            # This difference straddles the heel-strike velocity jump: a Dirac, not an
+            # acceleration. Skip it (hold the filtered value).
+            pass
         else:
             self._acc = self._acc + self._gamma * ((dq - self._dq_prev) / self.dt - self._acc)
         self._dq_prev = dq.copy()
@@ -233,6 +251,9 @@ class PFTC(Controller):
         d_i3 = dt * (self._xi3 * v3 + self.v2)
         d_uas = dt * (self.a_hat + self._xi) * np.sign(v3)
         d_a = dt * rate
+        since = self.steps_since_switch
+        if since is not None and since < self._freeze_steps:
+            d_a = np.zeros(N_JOINTS)
         if self.params.anti_windup:
             hold = np.abs(tau_raw) > self.torque_limits
             if hold.any():
