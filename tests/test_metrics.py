@@ -227,5 +227,20 @@ def test_zmp_metrics_skip_rows_without_a_margin() -> None:
     margin[-1] = np.nan  # diverged last step
     margin[0] = -0.02
     m = compute_metrics(make_record(zmp_margin=margin))
-    assert m["zmp_margin_min_mm"] == pytest.approx(-20.0)
+    assert m["zmp_margin_min_inst_mm"] == pytest.approx(-20.0)
     assert m["zmp_outside_frac"] == pytest.approx(1 / (N - 1))
+
+
+def test_sustained_margin_ignores_spikes_shorter_than_the_fall_tolerance() -> None:
+    from exo_gym.benchmark.metrics import FALL_TOLERANCE_S
+
+    w = round(FALL_TOLERANCE_S / DT)
+    margin = np.full(N, 0.04)
+    margin[10] = -0.5  # a one-step heel-strike spike
+    margin[100:100 + w] = 0.01  # a dip held for exactly the window
+    m = compute_metrics(make_record(zmp_margin=margin))
+    assert m["zmp_margin_min_inst_mm"] == pytest.approx(-500.0)
+    assert m["zmp_margin_min_mm"] == pytest.approx(10.0)
+    margin[100 + w // 2] = -0.2  # a short spike inside the held dip changes nothing
+    assert compute_metrics(make_record(zmp_margin=margin))["zmp_margin_min_mm"] == \
+        pytest.approx(10.0)

@@ -20,7 +20,9 @@ name                        unit    formula                                     
 ``chattering_hf``           1       power share of ``u - mean(u)`` above 20 Hz          lower
 ``interaction_rms_n``       N       ``sqrt(mean_{k,c} F_c^2)`` over the 4 cuffs         lower
 ``interaction_peak_n``      N       ``max_{k,c} F_c``                                   lower
-``zmp_margin_min_mm``       mm      ``1000 min_k margin``                               higher
+``zmp_margin_min_mm``       mm      ``1000 min_k max_{window} margin``: the worst       higher
+                                    margin held for the fall tolerance (50 ms window)
+``zmp_margin_min_inst_mm``  mm      ``1000 min_k margin`` (instantaneous, spikes too)   higher
 ``zmp_margin_mean_mm``      mm      ``1000 mean_k margin``                              higher
 ``zmp_outside_frac``        1       ``mean_k [margin < 0]`` (ZMP metrics: finite rows)  lower
 ``fell``                    0/1     1 if ``info["fell"]`` ever true                     lower
@@ -76,6 +78,7 @@ DIRECTION: Final[dict[str, str]] = {
     "interaction_rms_n": "lower",
     "interaction_peak_n": "lower",
     "zmp_margin_min_mm": "higher",
+    "zmp_margin_min_inst_mm": "higher",
     "zmp_margin_mean_mm": "higher",
     "zmp_outside_frac": "lower",
     "fell": "lower",
@@ -258,6 +261,34 @@ def fault_estimate_rmse(
     return _rms((hat - added)[mask])
 
 
+FALL_TOLERANCE_S = 0.05
+"""Window (s) of ``zmp_margin_min_mm``: the env's default fall tolerance."""
+
+
+def sustained_min(x: np.ndarray, window: int) -> float:
+    """Smallest value held for ``window`` consecutive samples: ``min_k max(x[k:k+window])``.
+
+    A dip shorter than the window (a one-step spike at heel strike) does not count; a
+    dip that lasts the window, the one that would tip the foot, does.
+
+    Parameters
+    ----------
+    x : ndarray, shape (N,)
+        Samples (NaN removed; -inf allowed).
+    window : int
+        Samples in the window (>= 1); shorter series use their own length.
+
+    Returns
+    -------
+    float
+        The sustained minimum, NaN for an empty series.
+    """
+    if x.size == 0:
+        return NAN
+    w = min(int(window), x.size)
+    return float(np.lib.stride_tricks.sliding_window_view(x, w).max(axis=1).min())
+
+
 def compute_metrics(record: EpisodeRecord) -> dict[str, float]:
     """Every metric of :data:`METRIC_NAMES` for one episode.
 
@@ -295,9 +326,12 @@ def compute_metrics(record: EpisodeRecord) -> dict[str, float]:
     out["interaction_rms_n"] = _rms(cuff)
     out["interaction_peak_n"] = float(np.max(cuff)) if cuff.size else NAN
     margin = d["zmp_margin"].astype(float)
-    # The env reports no margin (NaN) on a step where the simulation diverged.
+    # The env reports no margin (NaN) on a step where the simulation diverged, and
+    # -inf when the foot would lift off.
+    held = sustained_min(margin[~np.isnan(margin)], max(1, round(FALL_TOLERANCE_S / dt)))
+    out["zmp_margin_min_mm"] = 1000.0 * held
     margin = margin[np.isfinite(margin)]
-    out["zmp_margin_min_mm"] = 1000.0 * float(margin.min()) if margin.size else NAN
+    out["zmp_margin_min_inst_mm"] = 1000.0 * float(margin.min()) if margin.size else NAN
     out["zmp_margin_mean_mm"] = 1000.0 * float(margin.mean()) if margin.size else NAN
     out["zmp_outside_frac"] = float(np.mean(margin < 0.0)) if margin.size else NAN
     fell = np.asarray(d["fell"], dtype=bool)
