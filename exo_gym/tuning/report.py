@@ -140,8 +140,11 @@ def write_tuned_params(study: optuna.Study, command: str, params_dir: str | Path
             "command": command,
         },
     }
+    # A per-joint value shared by all joints is written as the scalar the Params accept.
+    values = {k: v[0] if isinstance(v, list) and v and all(x == v[0] for x in v) else v
+              for k, v in cand.params.items()}
     target = Path(params_dir) if params_dir is not None else shipped_dir()
-    return write_param_file(target / f"{problem['policy']}.yaml", cand.params, provenance,
+    return write_param_file(target / f"{problem['policy']}.yaml", values, provenance,
                             merge=False)
 
 
