@@ -282,7 +282,7 @@ def _trial_seconds(study: optuna.Study) -> float:
 def write_report(storage: str, tuned: Mapping[str, str], convergence: Mapping[str, str],
                  out_md: str | Path, figure: str | Path, *,
                  heldout: Sequence[tuple[str, int]] = (), store_dir: str | Path = "runs/heldout",
-                 preamble: str = "") -> Path:
+                 preamble: str = "", workers: int = 1) -> Path:
     """Write the tuning report: convergence figure, per-controller tables, commands.
 
     Parameters
@@ -301,6 +301,8 @@ def write_report(storage: str, tuned: Mapping[str, str], convergence: Mapping[st
         Episode store of the held-out evaluations.
     preamble : str
         Markdown placed after the title (setup, budget, commands).
+    workers : int
+        Parallel episodes of the held-out evaluation.
     """
     out_md, figure = Path(out_md), Path(figure)
     curves = {label: best_so_far(optuna.load_study(study_name=name, storage=storage))
@@ -341,7 +343,7 @@ def write_report(storage: str, tuned: Mapping[str, str], convergence: Mapping[st
         s = trial_summary(study)
         row = {"policy": policy, **s}
         if heldout:
-            v = validate(study, heldout, Path(store_dir) / name)
+            v = validate(study, heldout, Path(store_dir) / name, workers=workers)
             row.update(heldout_default=v["default"], heldout_tuned=v["tuned"])
         rows.append(row)
         improved = s["objective"] < s["default_objective"]
@@ -386,6 +388,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--heldout", type=int, default=0, help="number of held-out episodes")
     parser.add_argument("--store", default="runs/heldout", help="held-out episode store")
     parser.add_argument("--preamble", default=None, help="markdown file placed after the title")
+    parser.add_argument("--workers", type=int, default=1, help="held-out parallel episodes")
     args = parser.parse_args(argv)
     pairs = [dict([item.partition("=")[::2] for item in group])
              for group in (args.tuned, args.convergence)]
@@ -395,7 +398,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             args.heldout_skip:]
     preamble = Path(args.preamble).read_text(encoding="utf-8") if args.preamble else ""
     path = write_report(args.storage, pairs[0], pairs[1], args.out, args.figure,
-                        heldout=heldout, store_dir=args.store, preamble=preamble)
+                        heldout=heldout, store_dir=args.store, preamble=preamble,
+                        workers=args.workers)
     print(f"wrote {path} and {args.figure}")
     return 0
 
