@@ -270,7 +270,8 @@ def _space(policy: str) -> tuple[type[Any], dict[Any, Any]]:
 
 
 def _ratio_choices(dim: Any) -> list[tuple[int, int]]:
-    return sorted((tuple(int(v) for v in c) for c in dim.choices), key=lambda pq: pq[0] / pq[1])
+    pairs = [(int(c[0]), int(c[1])) for c in dim.choices]
+    return sorted(pairs, key=lambda pq: pq[0] / pq[1])
 
 
 def _suggest_pair(trial: optuna.Trial, names: tuple[str, str], dim: Any) -> tuple[int, int]:
