@@ -321,3 +321,17 @@ def test_same_seed_same_agent(tmp_path: Path) -> None:
     ev = [pd.read_csv(tmp_path / s / "ppo_run" / "eval.csv") for s in ("a", "b")]
     pd.testing.assert_frame_equal(ev[0].drop(columns="wall_time_s"),
                                   ev[1].drop(columns="wall_time_s"))
+
+
+def test_resumed_run_keeps_its_recorded_controller_params() -> None:
+    from exo_gym.rl.training import resolve_config
+
+    path = ROOT / "baselines" / "hyperparams" / "ppo.yml"
+    fresh = resolve_config("ppo", path, "ExoFault-v0-residual")
+    assert fresh.spec.controller_params is not None
+    recorded = {**fresh.spec.controller_params, "xi1": 7.5}
+    resumed = resolve_config("ppo", path, "ExoFault-v0-residual", stored_params=recorded)
+    assert resumed.spec.controller_params is not None
+    assert np.allclose(resumed.spec.controller_params["xi1"], 7.5)
+    assert {k: v for k, v in resumed.spec.controller_params.items() if k != "xi1"} == {
+        k: v for k, v in fresh.spec.controller_params.items() if k != "xi1"}

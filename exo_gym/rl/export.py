@@ -143,6 +143,15 @@ def evaluate_nominal(agent_dir: str | Path, seed: int = 0,
             "completed": (not fell) and time_s >= duration - 1e-9}
 
 
+def _history_lines(history: list[str], command: str) -> list[str]:
+    """README lines for a run that was continued under other commands (budget changes)."""
+    if len(history) <= 1:
+        return []
+    return ["The run was trained under these commands in turn (each continued the checkpoint "
+            "of the one before; only `--n-timesteps` differs):", "",
+            *[f"{i + 1}. `{c}`" for i, c in enumerate(history)], ""]
+
+
 def _readme(name: str, training: dict[str, Any]) -> str:
     b, ev, v = training["budget"], training["evaluation"], training["versions"]
     if b["residual_fraction"] is not None:
@@ -161,6 +170,7 @@ def _readme(name: str, training: dict[str, Any]) -> str:
         "## Command", "", "```", training["command"], "```", "",
         "Rerunning it continues the run from its last checkpoint; once the budget is spent it "
         "only re-exports this directory.", "",
+        *_history_lines(training.get("history", []), training["command"]),
         "## Budget", "",
         f"* agent steps: {b['agent_steps']}", f"* env steps (1 kHz): {b['env_steps']}",
         f"* wall time: {b['wall_time_s']:.0f} s ({b['wall_time_s'] / 60:.1f} min; 2 shared CPU "
@@ -235,6 +245,7 @@ def export_agent(run_dir: str | Path, agent_dir: str | Path, summary: dict[str, 
                    "env_dt": env_dt, "residual_fraction": residual.get("fraction"),
                    "controller": residual.get("controller"), "suite": cfg.get("suite", "tune")},
         "versions": versions(),
+        "history": _history(run_dir),
         "evaluation": {"tune_eval": {
             "n_episodes": int(_eval_n(run_dir)),
             "mean_return": float(last["return"]),
@@ -246,6 +257,15 @@ def export_agent(run_dir: str | Path, agent_dir: str | Path, summary: dict[str, 
     (agent_dir / TRAINING_FILE).write_text(json.dumps(training, indent=1) + "\n")
     (agent_dir / "README.md").write_text(_readme(agent_dir.name, training), encoding="utf-8")
     return training
+
+
+def _history(run_dir: Path) -> list[str]:
+    """Distinct commands that trained or re-exported the run, in order."""
+    path = run_dir / "run.json"
+    if not path.is_file():
+        return []
+    commands = json.loads(path.read_text(encoding="utf-8")).get("commands", [])
+    return list(dict.fromkeys(str(c) for c in commands))
 
 
 def _eval_n(run_dir: Path) -> int:

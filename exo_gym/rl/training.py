@@ -45,11 +45,14 @@ MONITOR_KEYS: tuple[str, ...] = ("time", "fell", "scenario")
 
 def resolve_config(algo: str, hyperparams: str | Path, key: str,
                    overrides: Mapping[str, Any] | None = None,
-                   n_timesteps: int | None = None) -> RunConfig:
+                   n_timesteps: int | None = None,
+                   stored_params: Mapping[str, Any] | None = None) -> RunConfig:
     """Read, override and validate an entry; fill in a residual agent's controller params.
 
     The controller's full parameter set is written into the config so the agent is
     rebuilt with exactly that controller later, whatever the shipped defaults become.
+    ``stored_params`` (those of the run being resumed) take the place of the shipped
+    defaults, so a later change of ``envs/params`` does not change a run midway.
     """
     entry = apply_overrides(read_hyperparams(hyperparams, key), dict(overrides or {}))
     if n_timesteps is not None:
@@ -61,7 +64,10 @@ def resolve_config(algo: str, hyperparams: str | Path, key: str,
         from exo_gym.controllers.params import resolve
 
         cls = controllers.controller_class(spec.controller)
-        params = resolve(cls.Params, spec.controller, spec.controller_params or {}, True)
+        if spec.controller_params is None and stored_params is not None:
+            params = cls.Params.from_mapping(dict(stored_params))
+        else:
+            params = resolve(cls.Params, spec.controller, spec.controller_params or {}, True)
         run = replace(run, spec=replace(spec, controller_params=params.to_dict()))
     return run
 
@@ -186,8 +192,9 @@ def train(algo: str, hyperparams: str | Path, key: str, seed: int, run_dir: str 
     torch.set_num_threads(1)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ValueError(f"seed must be a non-negative int, got {seed!r}")
-    run = resolve_config(algo, hyperparams, key, overrides, n_timesteps)
     run_dir = Path(run_dir)
+    run = resolve_config(algo, hyperparams, key, overrides, n_timesteps,
+                         _stored_controller_params(run_dir, key))
     run_dir.mkdir(parents=True, exist_ok=True)
     lock = _acquire_lock(run_dir)
     try:
@@ -202,6 +209,9 @@ def train(algo: str, hyperparams: str | Path, key: str, seed: int, run_dir: str 
         run_info: dict[str, Any] = (json.loads((run_dir / "run.json").read_text()) if resume else
                     {"algo": algo, "key": run.key, "seed": seed, "commands": []})
         run_info["commands"].append(command)
+        from exo_gym.benchmark.spec import code_version
+
+        run_info.setdefault("code_versions", []).append(code_version())
         (run_dir / "run.json").write_text(json.dumps(run_info, indent=1) + "\n")
         (run_dir / "monitor").mkdir(exist_ok=True)
         k = hold_steps(make_config(**run.spec.env_kwargs).dt, run.spec.agent_hz)
@@ -267,6 +277,16 @@ def train(algo: str, hyperparams: str | Path, key: str, seed: int, run_dir: str 
                 "env_steps": ckpt_cb.env_steps, "wall_time_s": ckpt_cb.wall_time()}
     finally:
         lock.close()
+
+
+def _stored_controller_params(run_dir: Path, key: str) -> dict[str, Any] | None:
+    """The residual controller parameters recorded by an existing run (None if none)."""
+    path = run_dir / "config.yml"
+    if checkpoint_dir(run_dir) is None or not path.is_file():
+        return None
+    entry = (yaml.safe_load(path.read_text(encoding="utf-8")) or {}).get(key) or {}
+    params = (entry.get("residual") or {}).get("params")
+    return dict(params) if params is not None else None
 
 
 def _buffer_bytes(model: Any) -> int:

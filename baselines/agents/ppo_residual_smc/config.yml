@@ -1,0 +1,31 @@
+ExoFault-v0-residual-smc:
+  n_timesteps: 100000
+  policy: MlpPolicy
+  agent_hz: 100.0
+  residual:
+    fraction: 0.1
+    controller: smc
+    params:
+      lam: [15.0, 15.0, 15.0, 15.0, 15.0, 15.0, 15.0]
+      k: [20.0, 20.0, 20.0, 20.0, 20.0, 20.0, 20.0]
+      phi: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+  normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
+  env_kwargs: {duration: 10.0}
+  suite: tune
+  n_envs: 1
+  n_steps: 2048
+  batch_size: 64
+  n_epochs: 10
+  learning_rate: 0.0003
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  max_grad_norm: 0.5
+  policy_kwargs:
+    net_arch:
+      pi: [64, 64]
+      vf: [64, 64]
+    activation_fn: tanh
+    log_std_init: -1.0
+    ortho_init: true
