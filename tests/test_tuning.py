@@ -227,3 +227,25 @@ def test_report_from_a_stored_study(tmp_path) -> None:
     assert "](fig/conv.png)" in text
     row = next(line for line in text.splitlines() if line.startswith("| ctc | 3 |"))
     assert f"{min(values):.4g}" in row and f"{values[0]:.4g}" in row
+
+
+def test_untuned_file_values_stay_under_every_trial_and_in_the_written_file(tmp_path) -> None:
+    from exo_gym.cli import main
+
+    params = tmp_path / "params"
+    params.mkdir()
+    (params / "smc.yaml").write_text("params:\n  phi: 0.05\n  k: 33.0\nnote: calibrated\n",
+                                     encoding="utf-8")
+    assert main(["tune", "--policy", "smc", "--trials", "2", "--duration", "0.2",
+                 "--episodes-per-trial", "1", "--out", str(tmp_path / "run"), "--no-progress",
+                 "--write-params", "--params-dir", str(params)]) == 0
+    study = optuna.load_study(study_name="smc-harmony-s0",
+                              storage=f"sqlite:///{tmp_path / 'run' / 'tuning.db'}")
+    # phi is not searched: it comes from the file; k is searched: the file's value is not used.
+    assert study.user_attrs["problem"]["base_params"] == {"phi": 0.05}
+    assert study.trials[0].user_attrs["controller_params"]["k"] == [20.0] * len(JOINT_NAMES)
+    values, prov = read_param_file(params / "smc.yaml")
+    assert values["phi"] == 0.05 and prov["note"] == "calibrated"
+    best = min(study.trials, key=lambda t: t.value)
+    np.testing.assert_allclose(values["k"], best.user_attrs["controller_params"]["k"])
+    assert prov["tuning"]["untuned_from_file"] == ["phi"]

@@ -3,9 +3,11 @@
 Each trial suggests controller parameters and waist-profile offsets
 (:func:`exo_gym.tuning.objective.suggest_candidate`), runs a fixed set of tune-suite
 episodes through the benchmark sweep (local processes or Ray) and scores them with the
-objective of :mod:`exo_gym.tuning.objective`. The first trial of every study is the
-controller's code defaults with the default waist profile, so the study also holds the
-default's objective on exactly the same episodes. The Optuna storage is the record:
+objective of :mod:`exo_gym.tuning.objective`. Parameters outside the search space keep
+the values of the shipped parameter file (e.g. aftc's calibrated FDI thresholds), the
+others start from the code defaults; the first trial of every study is exactly that
+starting point with the default waist profile ("the defaults"), so the study also holds
+the defaults' objective on the same episodes. The Optuna storage is the record:
 rerunning the same command resumes the study up to ``--trials`` finished trials.
 
 Module level imports only the standard library, so ``exo-gym --help`` stays fast.
@@ -85,6 +87,9 @@ class TuningProblem:
     weights : ObjectiveWeights or None
         None: the documented defaults.
     env_id : str
+    base_params : dict
+        Values of parameters the search does not touch, applied under every candidate
+        (the shipped file's untuned values, e.g. aftc's calibrated FDI thresholds).
     """
 
     policy: str
@@ -94,6 +99,7 @@ class TuningProblem:
     waist_bound: float = 0.05
     weights: ObjectiveWeights | None = None
     env_id: str = "ExoFault-v0"
+    base_params: dict[str, Any] = field(default_factory=dict)
 
     def describe(self) -> dict[str, Any]:
         """JSON-able identity of the problem (stored on the study, checked on resume)."""
@@ -104,7 +110,8 @@ class TuningProblem:
         return {"policy": self.policy, "episodes": [list(e) for e in self.episodes],
                 "env_kwargs": dict(self.env_kwargs), "grouping": self.grouping,
                 "waist_bound": self.waist_bound, "env_id": self.env_id,
-                "weights": asdict(self.weights or ObjectiveWeights())}
+                "weights": asdict(self.weights or ObjectiveWeights()),
+                "base_params": dict(self.base_params)}
 
     def evaluate(self, candidate: Candidate, store_dir: str | Path, *, workers: int = 1,
                  executor: str = "local", address: str | None = None) -> tuple[float, Any]:
@@ -112,8 +119,9 @@ class TuningProblem:
 
         Episodes go to the result store ``store_dir`` (one per study), so a candidate
         evaluated before (an interrupted trial, rerun on resume) reuses its episodes. The
-        controller is built from ``candidate.params`` over the code defaults
-        (``params_path=False``): a parameter file never leaks into the search.
+        controller is built from ``candidate.params`` over ``base_params`` over the code
+        defaults (``params_path=False``), so an earlier tuned file never leaks into the
+        search.
 
         Returns
         -------
@@ -128,7 +136,8 @@ class TuningProblem:
         from exo_gym.benchmark.sweep import plan
         from exo_gym.tuning.objective import objective_value
 
-        spec = PolicySpec(self.policy, {**candidate.params, "params_path": False})
+        spec = PolicySpec(self.policy, {**self.base_params, **candidate.params,
+                                        "params_path": False})
         env_kwargs = {**self.env_kwargs, **candidate.env_overrides()}
         by_seed: dict[int, list[str]] = {}
         for scenario, seed in self.episodes:
@@ -336,6 +345,35 @@ def study_name_of(args: argparse.Namespace) -> str:
     return args.study_name or f"{args.policy}-{args.sampler}-s{args.seed}"
 
 
+def untuned_file_params(policy: str, params_dir: str | Path | None = None) -> dict[str, Any]:
+    """The parameter file's values of parameters outside the search space.
+
+    Parameters
+    ----------
+    policy : str
+        Controller name; the file is ``<params_dir>/<policy>.yaml``.
+    params_dir : str, Path or None
+        None: the shipped sets (:func:`exo_gym.controllers.params.params_dir`).
+
+    Returns
+    -------
+    dict
+        Empty when the file does not exist.
+    """
+    from exo_gym.controllers import controller_class
+    from exo_gym.controllers.params import params_dir as shipped_dir
+    from exo_gym.controllers.params import read_param_file
+
+    path = Path(params_dir if params_dir is not None else shipped_dir()) / f"{policy}.yaml"
+    if not path.exists():
+        return {}
+    values, _ = read_param_file(path)
+    tuned: set[str] = set()
+    for key in controller_class(policy).Params.search_space():
+        tuned.update(key if isinstance(key, tuple) else (key,))
+    return {k: v for k, v in values.items() if k not in tuned}
+
+
 def run(args: argparse.Namespace) -> int:
     """Run ``exo-gym tune``; returns the exit code."""
     from exo_gym.controllers import available
@@ -353,7 +391,8 @@ def run(args: argparse.Namespace) -> int:
     name = study_name_of(args)
     problem = TuningProblem(
         args.policy, select_episodes(args.suite, args.episodes_per_trial, args.scenario),
-        {"duration": float(args.duration)}, args.grouping, float(args.waist_bound))
+        {"duration": float(args.duration)}, args.grouping, float(args.waist_bound),
+        base_params=untuned_file_params(args.policy, args.params_dir))
     study = tune(problem, args.trials, sampler=args.sampler, seed=args.seed, storage=storage,
                  study_name=name, store_dir=out / "episodes" / name, workers=args.workers,
                  executor=args.executor, address=args.address, progress=not args.no_progress)

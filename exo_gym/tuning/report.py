@@ -134,6 +134,7 @@ def write_tuned_params(study: optuna.Study, command: str, params_dir: str | Path
             "episodes": problem["episodes"],
             "env_kwargs": problem["env_kwargs"],
             "grouping": problem["grouping"],
+            "untuned_from_file": sorted(problem.get("base_params") or {}),
             "waist_bound_rad": problem["waist_bound"],
             "date": dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
             "code_version": code_version(),
@@ -143,9 +144,10 @@ def write_tuned_params(study: optuna.Study, command: str, params_dir: str | Path
     # A per-joint value shared by all joints is written as the scalar the Params accept.
     values = {k: v[0] if isinstance(v, list) and v and all(x == v[0] for x in v) else v
               for k, v in cand.params.items()}
+    # Merge: the file's untuned values (the study's base_params) and their provenance stay.
     target = Path(params_dir) if params_dir is not None else shipped_dir()
     return write_param_file(target / f"{problem['policy']}.yaml", values, provenance,
-                            merge=False)
+                            merge=True)
 
 
 def validate(study: optuna.Study, episodes: Sequence[tuple[str, int]], store_dir: str | Path,
@@ -172,7 +174,8 @@ def validate(study: optuna.Study, episodes: Sequence[tuple[str, int]], store_dir
     p = study.user_attrs["problem"]
     problem = TuningProblem(p["policy"], tuple((s, int(k)) for s, k in episodes),
                             dict(p["env_kwargs"]), p["grouping"], p["waist_bound"],
-                            ObjectiveWeights(**p["weights"]), p["env_id"])
+                            ObjectiveWeights(**p["weights"]), p["env_id"],
+                            dict(p.get("base_params") or {}))
     summary = trial_summary(study)
     out = {}
     for label, attrs in (("default", summary["default_attrs"]),
