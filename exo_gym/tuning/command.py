@@ -238,6 +238,8 @@ def tune(problem: TuningProblem, n_trials: int, *, sampler: str = "harmony", see
     identity = problem.describe()
     study = optuna.create_study(storage=storage, study_name=study_name, load_if_exists=True)
     stored = study.user_attrs.get("problem")
+    if stored is not None:
+        stored = {"base_params": {}, **stored}  # studies made before base_params existed
     if stored is None:
         study.set_user_attr("problem", identity)
         study.set_user_attr("sampler", sampler)
