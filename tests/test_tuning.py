@@ -108,7 +108,7 @@ def _frame(**cols: object) -> pd.DataFrame:
     row = {"rmse_deg": 0.0, "rmse_post_fault_deg": 0.0, "zmp_margin_mean_mm": 200.0,
            "zmp_outside_frac": 0.0,
            "effort_rms_nm": 0.0, "interaction_rms_n": 0.0, "fell": 0.0,
-           "time_to_fall_s": math.nan, "n_steps": 500, "dt": 0.01}
+           "time_to_fall_s": math.nan, "duration_s": 5.0}
     row.update(cols)
     return pd.DataFrame([row])
 
@@ -133,12 +133,25 @@ def test_objective_terms_follow_the_formula() -> None:
     assert j(effort_rms_nm=100.0) == pytest.approx(2.0 * w.w_effort)
     assert j(interaction_rms_n=25.0) == pytest.approx(0.5 * w.w_interaction)
     assert j(interaction_rms_n=math.nan) == 0.0
-    # A fall costs w_fall at the end of the episode, w_fall + w_fall_time at its start.
+    # A fall: the observed part weighted by its share, the lost part at the caps, + w_fall.
+    s_cap = w.capped_score()
     assert j(fell=1.0, time_to_fall_s=5.0) == pytest.approx(w.w_fall)
-    assert j(fell=1.0, time_to_fall_s=0.0) == pytest.approx(w.w_fall + w.w_fall_time)
+    assert j(fell=1.0, time_to_fall_s=0.0) == pytest.approx(w.w_fall + s_cap)
+    assert j(fell=1.0, time_to_fall_s=1.0, rmse_deg=3.0, rmse_post_fault_deg=math.nan) == (
+        pytest.approx(0.2 * 6.0 + 0.8 * s_cap + w.w_fall))
     times = [0.1, 1.0, 2.5, 4.9]
     costs = [j(fell=1.0, time_to_fall_s=t) for t in times]
     assert all(a > b for a, b in itertools.pairwise(costs))
+    # A fall at a fraction f costs at least w_fall + (1 - f) S_cap, whatever came before it:
+    # falling before a fault at 2.5 s cannot beat surviving it with 20 deg of error.
+    for t in [0.1, 1.0, 2.5, 4.0]:
+        assert j(fell=1.0, time_to_fall_s=t) >= w.w_fall + (1.0 - t / 5.0) * s_cap - 1e-9
+    assert j(fell=1.0, time_to_fall_s=2.4) > j(rmse_deg=10.0, rmse_post_fault_deg=20.0,
+                                               zmp_outside_frac=0.05, effort_rms_nm=60.0)
+    # Without the planned length, n_steps * dt is used.
+    no_len = _frame(fell=1.0, time_to_fall_s=1.0).drop(columns="duration_s")
+    no_len["n_steps"], no_len["dt"] = 200, 0.01
+    assert episode_objective(no_len, w)[0] == pytest.approx(0.5 * s_cap + w.w_fall)
     # Terms add.
     both = j(rmse_deg=2.0, rmse_post_fault_deg=4.0, zmp_margin_mean_mm=0.0, effort_rms_nm=50.0,
              zmp_outside_frac=0.1)

@@ -155,7 +155,17 @@ class TuningProblem:
                 df = load_results(store_dir)
                 frames.append(df[df["key_id"].isin(wanted)] if len(df) else df)
         metrics = pd.concat(frames, ignore_index=True)
+        # The planned length: n_steps * dt stops at a fall.
+        metrics["duration_s"] = [self.planned_duration(s) for s in metrics["scenario"]]
         return objective_value(metrics, len(self.episodes), self.weights), metrics
+
+    def planned_duration(self, scenario: str) -> float:
+        """Episode length (s): ``env_kwargs["duration"]``, else the scenario's own."""
+        if self.env_kwargs.get("duration") is not None:
+            return float(self.env_kwargs["duration"])
+        from exo_gym.faults import load_scenario
+
+        return float(load_scenario(scenario).duration)
 
 
 SUMMARY_METRICS: tuple[str, ...] = (

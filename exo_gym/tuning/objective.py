@@ -4,17 +4,19 @@ Objective
 ---------
 Per episode, from the benchmark metrics (:mod:`exo_gym.benchmark.metrics`)::
 
-    J_e = rmse / 1 deg + post / 1 deg
+    S   = rmse / 1 deg + post / 1 deg
           + w_zmp * clip(zmp_target - zmp_margin_mean_mm, 0, 2 zmp_target) / zmp_target
           + w_outside * zmp_outside_frac
           + w_effort * effort_rms_nm / 50 N m + w_interaction * interaction_rms_n / 50 N
-          + fell * (w_fall + w_fall_time * (1 - t_fall / T))
+    J_e = S                                            if the episode did not fall
+    J_e = f S + (1 - f) S_cap + w_fall, f = t_fall / T  if it fell
 
 with ``rmse = rmse_deg``, ``post = rmse_post_fault_deg`` (``rmse_deg`` when the episode
 saw no fault, so every episode carries two tracking terms), both capped at ``cap_deg``,
-the effort and interaction ratios capped at ``cap_ratio``, ``T`` the episode length and
-``t_fall`` the time of the fall. The trial's objective is the mean of ``J_e`` over its
-episodes (lower is better). Why these numbers (:class:`ObjectiveWeights`):
+the effort and interaction ratios capped at ``cap_ratio``, ``T`` the planned episode
+length, ``t_fall`` the time of the fall and ``S_cap`` the value of ``S`` with every term
+at its cap. The trial's objective is the mean of ``J_e`` over its episodes (lower is
+better). Why these numbers (:class:`ObjectiveWeights`):
 
 * 1 deg of RMS tracking error is the unit; the post-fault error counts once more, since
   fault tolerance is what the benchmark ranks.
@@ -28,10 +30,12 @@ episodes (lower is better). Why these numbers (:class:`ObjectiveWeights`):
   costs 2, like 2 deg of tracking. ``w_outside = 20``: 5 % of the steps outside the support cost 1.
 * 50 N m RMS torque and 50 N RMS cuff force each cost ``0.5``: they regularise the
   gains (high-gain chattering solutions) without outweighing a degree of tracking.
-* A fall costs ``w_fall = 10`` (more than any plausible gain in the other terms) plus up
-  to ``w_fall_time = 10`` more the earlier it happens, so that among falling candidates
-  the one that stays up longer is better: the search gets a slope while it is still in
-  the falling region.
+* A fall loses the rest of the episode, which is scored at the caps (``S_cap`` = 124
+  with the defaults), plus ``w_fall = 10``. A candidate therefore never gains by falling
+  before a fault to escape its post-fault error (the terms are computed on the steps
+  before the fall only), a later fall is always better than an earlier one (the search
+  has a slope while candidates still fall), and a fall at a fraction ``f`` of the
+  episode costs at least ``w_fall + (1 - f) S_cap``.
 * An episode that raised (non-finite torque from a diverging candidate) costs
   :meth:`ObjectiveWeights.failure_value`, the largest value a finished episode can take.
 
@@ -100,8 +104,8 @@ class ObjectiveWeights:
         Weight per ``effort_scale_nm`` (N m) of RMS torque command.
     w_interaction, interaction_scale_n : float
         Weight per ``interaction_scale_n`` (N) of RMS cuff force.
-    w_fall, w_fall_time : float
-        Fall penalty, and its extra for falling at the start rather than at the end.
+    w_fall : float
+        Fall penalty, on top of the lost part of the episode scored at the caps.
     cap_deg : float
         Cap (deg) of each tracking term, so a diverging episode stays bounded.
     cap_ratio : float
@@ -116,7 +120,6 @@ class ObjectiveWeights:
     w_interaction: float = 0.5
     interaction_scale_n: float = 50.0
     w_fall: float = 10.0
-    w_fall_time: float = 10.0
     cap_deg: float = 45.0
     cap_ratio: float = 10.0
 
@@ -129,11 +132,14 @@ class ObjectiveWeights:
                 raise ValueError(f"ObjectiveWeights.{name} must be finite and {rule}, "
                                  f"got {value!r}")
 
-    def failure_value(self) -> float:
-        """Objective of an episode that raised: every term at its cap, fall at t = 0."""
+    def capped_score(self) -> float:
+        """``S_cap``: the per-episode score with every term at its cap."""
         return (2.0 * self.cap_deg + 2.0 * self.w_zmp + self.w_outside
-                + (self.w_effort + self.w_interaction) * self.cap_ratio
-                + self.w_fall + self.w_fall_time)
+                + (self.w_effort + self.w_interaction) * self.cap_ratio)
+
+    def failure_value(self) -> float:
+        """Objective of an episode that raised: a fall at t = 0 (``S_cap + w_fall``)."""
+        return self.capped_score() + self.w_fall
 
 
 def _column(df: Any, name: str, fill: float) -> np.ndarray:
@@ -150,8 +156,9 @@ def episode_objective(metrics: Any, weights: ObjectiveWeights | None = None) -> 
     metrics : pandas.DataFrame or mapping of str to array
         Rows are episodes; columns ``rmse_deg``, ``rmse_post_fault_deg``,
         ``zmp_margin_mean_mm``, ``zmp_outside_frac``, ``effort_rms_nm``,
-        ``interaction_rms_n``, ``fell``, ``time_to_fall_s`` and the episode length,
-        ``duration_s`` or ``n_steps`` and ``dt``. NaN tracking, effort or ZMP values count
+        ``interaction_rms_n``, ``fell``, ``time_to_fall_s`` and ``duration_s``, the planned
+        episode length (s; without it ``n_steps * dt``, which is only right for episodes
+        that did not end early). NaN tracking, effort or ZMP values count
         at their caps (a NaN outside fraction as all steps outside); a NaN interaction
         force (interaction disabled) counts as zero.
     weights : ObjectiveWeights, optional
@@ -184,10 +191,11 @@ def episode_objective(metrics: Any, weights: ObjectiveWeights | None = None) -> 
         duration = _column(metrics, "n_steps", math.nan) * _column(metrics, "dt", math.nan)
     fell = np.nan_to_num(_column(metrics, "fell", 1.0), nan=1.0) > 0.5
     t_fall = np.nan_to_num(_column(metrics, "time_to_fall_s", 0.0), nan=0.0)
-    early = np.clip(1.0 - t_fall / np.where(duration > 0, duration, math.inf), 0.0, 1.0)
-    early = np.nan_to_num(early, nan=1.0)
-    fall = np.where(fell, w.w_fall + w.w_fall_time * early, 0.0)
-    return np.asarray(track + zmp + regular + fall, dtype=float)
+    kept = np.clip(t_fall / np.where(duration > 0, duration, math.inf), 0.0, 1.0)
+    kept = np.nan_to_num(kept, nan=0.0)
+    score = track + zmp + regular
+    fallen = kept * score + (1.0 - kept) * w.capped_score() + w.w_fall
+    return np.asarray(np.where(fell, fallen, score), dtype=float)
 
 
 def objective_value(metrics: Any, n_expected: int, weights: ObjectiveWeights | None = None
