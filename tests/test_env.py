@@ -175,3 +175,29 @@ def test_rgb_array_render_follows_the_walker() -> None:
     env.close()
     assert first.shape == (64, 96, 3) and first.dtype == np.uint8
     assert first.std() > 0 and not np.array_equal(first, later)
+
+
+@pytest.mark.parametrize("stance", ["right", "left"])
+def test_env_plant_accelerations_match_the_nominal_model(stance: str) -> None:
+    """Friction and interaction off: the plant's qacc is M^-1 (tau - h) of env.nominal."""
+    import mujoco
+
+    from exo_gym.joints import range_rad
+
+    env = gym.make("ExoFault-v0", **QUIET).unwrapped
+    env.reset(seed=0)
+    ph = env.physics
+    if ph.stance != stance:
+        ph.switch_stance()
+    lo, hi = range_rad()
+    rng = np.random.default_rng(11)
+    for _ in range(10):
+        q, dq = rng.uniform(lo + 0.05, hi - 0.05), rng.uniform(-2, 2, 7)
+        tau = rng.uniform(-100, 100, 7)
+        ph.chain.set_state(ph.data, q, dq)
+        ph.data.ctrl[:] = tau
+        mujoco.mj_forward(ph.model, ph.data)
+        M, h = env.nominal.dynamics(q, dq, stance)
+        expected = np.linalg.solve(M, tau - h)
+        got = ph.data.qacc[ph.chain.dadr]
+        assert np.abs(got - expected).max() <= 0.01 * np.abs(expected).max()
