@@ -169,8 +169,8 @@ def test_unknown_names_and_parameters_are_rejected() -> None:
     ({"accel_source": "sensor"}, "accel_source"),
 ])
 def test_structural_constraints_name_the_parameter(kwargs: dict, match: str) -> None:
-    with pytest.raises(ValueError, match=match):
-        C.make("pftc", FakeEnv(), **kwargs)
+    with pytest.raises(ValueError, match=match):  # code defaults: independent of tuned files
+        C.make("pftc", FakeEnv(), params_path=False, **kwargs)
 
 
 def test_per_joint_values_and_scalars_broadcast() -> None:
@@ -336,7 +336,8 @@ def test_pftc_lyapunov_function_decreases() -> None:
     # psi): sampled every 10 ms it never increases while above 10x that bound, and it
     # falls by more than three decades.
     env = FakeEnv(duration=1.0, q0_offset=0.05)
-    pol = C.make("pftc", env, accel_source="model")   # the plant is the nominal model
+    # The plant is the nominal model; code defaults, independent of the tuned files.
+    pol = C.make("pftc", env, params_path=False, accel_source="model")
     obs, _ = env.reset(0)
     pol.reset()
     values = []

@@ -172,3 +172,15 @@ def test_real_env_episode_gives_plausible_metrics(name: str) -> None:
     assert np.isnan(m["rmse_post_fault_deg"])  # onset at 3 s, after the episode's end
     estimator = name == "aftc"
     assert np.isnan(m["fdi_false_alarm"]) != estimator
+
+
+def test_a_controllers_tuned_env_settings_reach_its_env(tmp_path) -> None:
+    """The waist trajectory a parameter set was tuned with is the one its episodes use."""
+    from exo_gym import controllers
+    from exo_gym.benchmark.episode import policy_env_kwargs
+    from exo_gym.benchmark.spec import PolicySpec
+
+    for name in ("ctc", "smc", "smc_oracle", "pftc", "aftc"):
+        assert policy_env_kwargs(PolicySpec(name)) == controllers.env_overrides(name)
+    assert policy_env_kwargs(PolicySpec("sb3:some/agent.zip")) == {}
+    assert controllers.param_file_name("smc_oracle") == "smc"

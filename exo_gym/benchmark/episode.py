@@ -94,6 +94,22 @@ def make_policy(spec: PolicySpec, env: Any) -> Any:
     return controllers.make(name, env, **params)
 
 
+def policy_env_kwargs(spec: PolicySpec) -> dict[str, Any]:
+    """Env settings that come with a controller's shipped parameter set (else {}).
+
+    A tuned controller carries the waist trajectory it was tuned with (see
+    :func:`exo_gym.controllers.env_overrides`); explicit sweep ``env_kwargs`` win.
+    """
+    if spec.name.startswith(SB3_PREFIX) or ":" in spec.name:
+        return {}
+    from exo_gym import controllers
+
+    try:
+        return controllers.env_overrides(spec.name)
+    except KeyError:
+        return {}
+
+
 def compact_trace(record: EpisodeRecord) -> dict[str, np.ndarray]:
     """The figure columns of a record, floats as float32 (see :data:`TRACE_KEYS`).
 
@@ -128,7 +144,7 @@ def execute(
         ``metrics`` (name -> float), ``meta`` (``uses_ground_truth``, ``n_steps``,
         ``dt``, ``fault_onsets``), ``trace`` (dict of arrays, or None).
     """
-    env = make_env(scenario, env_kwargs, env_id)
+    env = make_env(scenario, {**policy_env_kwargs(spec), **dict(env_kwargs or {})}, env_id)
     try:
         policy = make_policy(spec, env)
         name = scenario if isinstance(scenario, str) else getattr(scenario, "name", "")

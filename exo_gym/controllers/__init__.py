@@ -75,11 +75,45 @@ def make(name: str, env: Any, *, params_path: str | Path | bool | None = True,
         A reset controller.
     """
     cls = controller_class(name)
-    return cls(env, resolve(cls.Params, name, params, params_path))
+    return cls(env, resolve(cls.Params, param_file_name(name), params, params_path))
+
+
+def param_file_name(name: str) -> str:
+    """Name of the parameter file (``envs/params/<file>.yaml``) a controller starts from."""
+    return str(getattr(controller_class(name), "param_file", name))
+
+
+def env_overrides(name: str) -> dict:
+    """Environment settings a controller's shipped parameter set comes with.
+
+    A tuned set may carry the waist trajectory it was tuned with (``env:
+    {waist_profile: [...]}`` in ``envs/params/<name>.yaml``, the paper's tuning of the
+    upper-body motion); the benchmark builds that controller's env with it.
+
+    Parameters
+    ----------
+    name : str
+        Controller name.
+
+    Returns
+    -------
+    dict
+        ``gym.make`` keyword arguments ({} when the file or the section is absent).
+    """
+    from exo_gym.controllers.params import params_dir, read_param_file
+
+    path = params_dir() / f"{param_file_name(name)}.yaml"
+    if not path.exists():
+        return {}
+    _, provenance = read_param_file(path)
+    env = provenance.get("env") or {}
+    if not isinstance(env, dict):
+        raise ValueError(f"{path}: 'env' must be a mapping of gym.make keyword arguments")
+    return dict(env)
 
 
 __all__ = [
     "AFTC", "CTC", "PFTC", "REGISTRY", "SMC", "AFTCParams", "CTCParams", "Controller",
     "Measurement", "PFTCParams", "ParamsBase", "SMCOracle", "SMCParams", "SearchDim",
-    "available", "controller_class", "make",
+    "available", "controller_class", "env_overrides", "make", "param_file_name",
 ]

@@ -135,6 +135,8 @@ class SMCOracle(SMC):
     """
 
     name = "smc_oracle"
+    # The oracle is the (tuned) SMC plus cancellation: it starts from the SMC's file.
+    param_file = "smc"
     uses_ground_truth = True
     Params: ClassVar[type[ParamsBase]] = SMCOracleParams
     params: SMCOracleParams
