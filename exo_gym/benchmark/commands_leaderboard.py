@@ -106,6 +106,48 @@ def provenance(args: argparse.Namespace, suite: str, seeds: list[int],
     }
 
 
+def policy_source(name: str) -> str:
+    """Where a policy's parameters come from, for the leaderboard's provenance.
+
+    Controllers: the shipped parameter file and how it was tuned (or code defaults);
+    SB3 agents: algorithm and training budget from the agent's ``training.json``.
+    """
+    import json
+    from pathlib import Path
+
+    from exo_gym.benchmark.spec import SB3_PREFIX
+
+    if name.startswith(SB3_PREFIX):
+        agent = Path(name[len(SB3_PREFIX):])
+        info = agent.parent / "training.json" if agent.suffix == ".zip" else agent / "training.json"
+        if not info.exists():
+            return f"agent {agent}, no training.json"
+        t = json.loads(info.read_text(encoding="utf-8"))
+        b = t.get("budget", {})
+        base = f", residual on {b['controller']}" if b.get("residual_fraction") else ""
+        return (f"{t.get('algo', '?').upper()} agent{base}: {b.get('agent_steps', '?')} agent "
+                f"steps at {b.get('agent_hz', '?')} Hz ({b.get('env_steps', '?')} env steps, "
+                f"{b.get('wall_time_s', '?')} s wall), trained on suite {b.get('suite', '?')}")
+    if ":" in name:
+        return "user factory"
+    from exo_gym import controllers
+    from exo_gym.controllers.params import params_dir, read_param_file
+
+    fname = controllers.param_file_name(name.split("?")[0])
+    path = params_dir() / f"{fname}.yaml"
+    if not path.exists():
+        return "code defaults"
+    _, prov = read_param_file(path)
+    tuning = prov.get("tuning")
+    where = f"envs/params/{fname}.yaml"
+    if not isinstance(tuning, dict):
+        return f"{where} (untuned)"
+    return (f"{where}: {tuning.get('sampler')} search, {tuning.get('trials')} trials on suite "
+            f"{tuning.get('suite')} (objective {tuning.get('objective', float('nan')):.3g}, "
+            f"defaults {tuning.get('default_objective', float('nan')):.3g}), "
+            f"{tuning.get('date', '')}")
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the suite and write the leaderboard; returns the exit code."""
     import json
@@ -135,6 +177,8 @@ def run(args: argparse.Namespace) -> int:
                    address=args.address, trace_seeds=seeds[:1], progress=not args.no_progress)
     scenario_names = sorted(df["scenario"].unique()) if len(df) else []
     prov = provenance(args, args.suite, seeds, [p.label for p in policies], scenario_names)
+    for p in policies:
+        prov[f"parameters of {p.label}"] = policy_source(p.name)
     out = Path(args.out)
     summary = write_leaderboard(df, out, prov, n_resamples=args.resamples,
                                 seed=args.bootstrap_seed)
