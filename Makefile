@@ -4,6 +4,9 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 QUICK_OUT ?= scratch/quick
+# Every controller and every committed RL agent.
+POLICIES := --policy ctc --policy smc --policy smc_oracle --policy pftc --policy aftc \
+	$(foreach a,$(sort $(wildcard baselines/agents/*/model.zip)),--policy sb3:$(a))
 
 .PHONY: run test test-slow lint leaderboard perf wheel-check clean
 
@@ -15,7 +18,7 @@ $(STAMP): pyproject.toml constraints.txt
 	touch $(STAMP)
 
 run: $(STAMP)
-	MUJOCO_GL=egl $(VENV)/bin/exo-gym leaderboard --suite paper --seeds 2 --duration 4 --out $(QUICK_OUT)
+	MUJOCO_GL=egl $(VENV)/bin/exo-gym leaderboard --suite paper --seeds 2 --duration 4 $(POLICIES) --out $(QUICK_OUT)
 
 test: $(STAMP)
 	MUJOCO_GL=egl $(PY) -m pytest -q -n 2
@@ -28,7 +31,7 @@ lint: $(STAMP)
 	$(VENV)/bin/mypy exo_gym
 
 leaderboard: $(STAMP)
-	MUJOCO_GL=egl $(VENV)/bin/exo-gym leaderboard --suite paper --seeds 10 --out results
+	MUJOCO_GL=egl $(VENV)/bin/exo-gym leaderboard --suite paper --seeds 10 $(POLICIES) --out results
 
 perf: $(STAMP)
 	MUJOCO_GL=egl $(VENV)/bin/exo-gym perf --out results
