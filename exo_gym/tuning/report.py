@@ -227,8 +227,8 @@ def _fmt(value: Any) -> str:
 
 
 def controller_table(rows: Sequence[Mapping[str, Any]]) -> str:
-    """Markdown table: policy, trials, default J, tuned J, change, held-out J's."""
-    lines = ["| policy | trials | J defaults | J tuned | change | held-out J defaults | "
+    """Markdown table: label, trials, default J, tuned J, change, held-out J's."""
+    lines = ["| policy (study) | trials | J defaults | J tuned | change | held-out J defaults | "
              "held-out J tuned |", "|---|---|---|---|---|---|---|"]
     for r in rows:
         d, t = r["default_objective"], r["objective"]
@@ -293,7 +293,8 @@ def write_report(storage: str, tuned: Mapping[str, str], convergence: Mapping[st
     storage : str
         Optuna storage holding every study.
     tuned : mapping of str to str
-        Policy -> name of the study whose best trial became its parameter set.
+        Row label (policy, sampler) -> study name, one row each in the defaults-vs-tuned
+        table.
     convergence : mapping of str to str
         Sampler label -> study name, all on the same problem and budget.
     out_md, figure : str or Path
@@ -379,8 +380,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--storage", required=True)
-    parser.add_argument("--tuned", action="append", default=[], metavar="POLICY=STUDY",
-                        help="the study behind a policy's parameter set (repeatable)")
+    parser.add_argument("--tuned", action="append", default=[], metavar="LABEL=STUDY",
+                        help="a tuning study for the defaults-vs-tuned table (repeatable)")
     parser.add_argument("--convergence", action="append", default=[], metavar="LABEL=STUDY",
                         help="a study of the convergence comparison (repeatable)")
     parser.add_argument("--out", default="results/tuning.md")
