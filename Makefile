@@ -31,7 +31,7 @@ lint: $(STAMP)
 	$(VENV)/bin/mypy exo_gym
 
 leaderboard: $(STAMP)
-	MUJOCO_GL=egl $(VENV)/bin/exo-gym leaderboard --suite paper --seeds 10 $(POLICIES) --out results
+	MUJOCO_GL=egl $(VENV)/bin/exo-gym leaderboard --suite paper --seeds 5 $(POLICIES) --out results
 
 perf: $(STAMP)
 	MUJOCO_GL=egl $(VENV)/bin/exo-gym perf --out results
