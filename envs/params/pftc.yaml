@@ -1,32 +1,32 @@
 params:
-  p: 7
-  q: 5
-  k1: 0.028334607109403824
-  k2: 0.014203758513769541
-  lam: 2.0918023297724098
-  xi1: 61.74452568562293
-  xi2: 40.313247675551416
-  xi3: 39.555067914374874
-  xi: 0.017775682390374553
-  delta: 1.8610115599661767
-  eps: 0.7455829050685218
-  accel_filter_hz: 39.363672433318925
+  p: 11
+  q: 9
+  k1: 0.044462829863203567
+  k2: 0.010183118085422537
+  lam: 1.5377551049952944
+  xi1: 15.668951696904356
+  xi2: 37.02943128901655
+  xi3: 51.04831742880197
+  xi: 0.12200198541143469
+  delta: 5.3271891643856
+  eps: 0.9033269316651024
+  accel_filter_hz: 61.21463666432562
 env:
   waist_profile:
-  - 0.052214740606430846
-  - -0.05234820367234794
-  - 0.012459004153554946
-  - -0.03131567220147505
-  - 0.04871161083058591
+  - 0.043592646083634
+  - -0.0033620776459819188
+  - -0.034554609698659075
+  - -0.0006235849137997323
+  - 0.011040130577424378
 tuning:
-  study: pftc-harmony-s0
+  study: pftc-cmaes-s0
   storage: sqlite:///runs/tuning/tuning.db
-  sampler: harmony
+  sampler: cmaes
   sampler_seed: 0
   trials: 30
-  best_trial: 21
-  objective: 10.737698146858495
-  default_objective: 12.89583455021973
+  best_trial: 27
+  objective: 21.41069595024466
+  default_objective: 35.5652778431872
   objective_definition: exo_gym.tuning.objective (mean episode J_e)
   weights:
     w_zmp: 2.0
@@ -37,7 +37,6 @@ tuning:
     w_interaction: 0.5
     interaction_scale_n: 50.0
     w_fall: 10.0
-    w_fall_time: 10.0
     cap_deg: 45.0
     cap_ratio: 10.0
   suite: tune
@@ -65,8 +64,8 @@ tuning:
   grouping: shared
   untuned_from_file: []
   waist_bound_rad: 0.05
-  date: '2026-12-12T12:52:28Z'
-  code_version: 0.1.0+138260675a3a
-  command: exo-gym tune --policy pftc --suite tune --trials 30 --sampler harmony --seed
-    0 --out runs/tuning --study-name pftc-harmony-s0 --duration 5.0 --episodes-per-trial
+  date: '2026-12-12T13:26:40Z'
+  code_version: 0.1.0+3e5fb6ec9074
+  command: exo-gym tune --policy pftc --suite tune --trials 30 --sampler cmaes --seed
+    0 --out runs/tuning --study-name pftc-cmaes-s0 --duration 5.0 --episodes-per-trial
     9 --grouping shared --waist-bound 0.05 --workers 1 --executor local --write-params

@@ -1,22 +1,22 @@
 params:
-  lam: 13.625539747047409
-  k: 17.786453583515602
+  lam: 36.126709522708026
+  k: 13.714903868981951
 env:
   waist_profile:
-  - 0.039966524356556385
-  - -0.0104266202502276
-  - 0.015759097564379067
-  - -0.037831971138713456
-  - 0.03409849317006958
+  - 0.05671264848978538
+  - -0.008093955632773826
+  - -0.007380926865414934
+  - -0.025255757407229747
+  - 0.03586846908779068
 tuning:
-  study: smc-harmony-s0
+  study: smc-cmaes-s0
   storage: sqlite:///runs/tuning/tuning.db
-  sampler: harmony
+  sampler: cmaes
   sampler_seed: 0
   trials: 30
-  best_trial: 7
-  objective: 6.615513135615608
-  default_objective: 7.450156088406006
+  best_trial: 19
+  objective: 13.404944228038131
+  default_objective: 14.125434277318302
   objective_definition: exo_gym.tuning.objective (mean episode J_e)
   weights:
     w_zmp: 2.0
@@ -27,7 +27,6 @@ tuning:
     w_interaction: 0.5
     interaction_scale_n: 50.0
     w_fall: 10.0
-    w_fall_time: 10.0
     cap_deg: 45.0
     cap_ratio: 10.0
   suite: tune
@@ -55,8 +54,8 @@ tuning:
   grouping: shared
   untuned_from_file: []
   waist_bound_rad: 0.05
-  date: '2026-12-12T12:52:26Z'
-  code_version: 0.1.0+f1142f2b18d7
-  command: exo-gym tune --policy smc --suite tune --trials 30 --sampler harmony --seed
-    0 --out runs/tuning --study-name smc-harmony-s0 --duration 5.0 --episodes-per-trial
+  date: '2026-12-12T13:26:38Z'
+  code_version: 0.1.0+fe1b0209ea67
+  command: exo-gym tune --policy smc --suite tune --trials 30 --sampler cmaes --seed
+    0 --out runs/tuning --study-name smc-cmaes-s0 --duration 5.0 --episodes-per-trial
     9 --grouping shared --waist-bound 0.05 --workers 1 --executor local --write-params

@@ -151,7 +151,8 @@ def write_tuned_params(study: optuna.Study, command: str, params_dir: str | Path
 
 
 def validate(study: optuna.Study, episodes: Sequence[tuple[str, int]], store_dir: str | Path,
-             *, workers: int = 1) -> dict[str, float]:
+             *, workers: int = 1, env_kwargs: Mapping[str, Any] | None = None
+             ) -> dict[str, float]:
     """Objective of the defaults and of the best trial on other episodes.
 
     Parameters
@@ -162,6 +163,10 @@ def validate(study: optuna.Study, episodes: Sequence[tuple[str, int]], store_dir
         ``(scenario, seed)`` pairs, typically tune-suite episodes not used by the study.
     store_dir : str or Path
         Episode store.
+    workers : int
+        Parallel episodes.
+    env_kwargs : mapping, optional
+        Overrides of the study's env settings (e.g. a longer ``duration``).
 
     Returns
     -------
@@ -173,7 +178,8 @@ def validate(study: optuna.Study, episodes: Sequence[tuple[str, int]], store_dir
 
     p = study.user_attrs["problem"]
     problem = TuningProblem(p["policy"], tuple((s, int(k)) for s, k in episodes),
-                            dict(p["env_kwargs"]), p["grouping"], p["waist_bound"],
+                            {**p["env_kwargs"], **dict(env_kwargs or {})}, p["grouping"],
+                            p["waist_bound"],
                             ObjectiveWeights(**p["weights"]), p["env_id"],
                             dict(p.get("base_params") or {}))
     summary = trial_summary(study)
@@ -248,6 +254,8 @@ def _compact(value: Any) -> str:
         by_kind: dict[str, set[float]] = {}
         for name, v in zip(JOINT_NAMES, value, strict=True):
             by_kind.setdefault(KIND[name], set()).add(float(v))
+        if len(set(float(v) for v in value)) == 1:
+            return f"{_fmt(float(value[0]))} (all joints)"
         if all(len(vs) == 1 for vs in by_kind.values()):
             return ", ".join(f"{k} {_fmt(next(iter(vs)))}" for k, vs in by_kind.items())
     return _fmt(list(value) if isinstance(value, tuple) else value)
@@ -285,7 +293,8 @@ def _trial_seconds(study: optuna.Study) -> float:
 def write_report(storage: str, tuned: Mapping[str, str], convergence: Mapping[str, str],
                  out_md: str | Path, figure: str | Path, *,
                  heldout: Sequence[tuple[str, int]] = (), store_dir: str | Path = "runs/heldout",
-                 preamble: str = "", workers: int = 1) -> Path:
+                 preamble: str = "", workers: int = 1,
+                 heldout_env: Mapping[str, Any] | None = None) -> Path:
     """Write the tuning report: convergence figure, per-controller tables, commands.
 
     Parameters
@@ -307,6 +316,8 @@ def write_report(storage: str, tuned: Mapping[str, str], convergence: Mapping[st
         Markdown placed after the title (setup, budget, commands).
     workers : int
         Parallel episodes of the held-out evaluation.
+    heldout_env : mapping, optional
+        Env overrides of the held-out evaluation (e.g. ``{"duration": 10.0}``).
     """
     out_md, figure = Path(out_md), Path(figure)
     curves = {label: best_so_far(optuna.load_study(study_name=name, storage=storage))
@@ -347,7 +358,8 @@ def write_report(storage: str, tuned: Mapping[str, str], convergence: Mapping[st
         s = trial_summary(study)
         row = {"policy": policy, **s}
         if heldout:
-            v = validate(study, heldout, Path(store_dir) / name, workers=workers)
+            v = validate(study, heldout, Path(store_dir) / name, workers=workers,
+                         env_kwargs=heldout_env)
             row.update(heldout_default=v["default"], heldout_tuned=v["tuned"])
         rows.append(row)
         improved = s["objective"] < s["default_objective"]
@@ -367,7 +379,9 @@ def write_report(storage: str, tuned: Mapping[str, str], convergence: Mapping[st
               "J is the mean episode objective (lower is better), defaults and tuned set on "
               "the same episodes."
               + (f" Held-out: {len(heldout)} further tune-suite episodes "
-                 f"({', '.join(f'{a}/{b}' for a, b in heldout)})." if heldout else ""), "",
+                 f"({', '.join(f'{a}/{b}' for a, b in heldout)})"
+                 + (f" with {dict(heldout_env)}" if heldout_env else "") + "."
+                 if heldout else ""), "",
               controller_table(rows), "", *details]
     out_md.parent.mkdir(parents=True, exist_ok=True)
     out_md.write_text("\n".join(lines).rstrip() + "\n", encoding="utf-8")
@@ -393,6 +407,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--store", default="runs/heldout", help="held-out episode store")
     parser.add_argument("--preamble", default=None, help="markdown file placed after the title")
     parser.add_argument("--workers", type=int, default=1, help="held-out parallel episodes")
+    parser.add_argument("--heldout-duration", type=float, default=None,
+                        help="episode length (s) of the held-out evaluation")
     args = parser.parse_args(argv)
     pairs = [dict([item.partition("=")[::2] for item in group])
              for group in (args.tuned, args.convergence)]
@@ -403,7 +419,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     preamble = Path(args.preamble).read_text(encoding="utf-8") if args.preamble else ""
     path = write_report(args.storage, pairs[0], pairs[1], args.out, args.figure,
                         heldout=heldout, store_dir=args.store, preamble=preamble,
-                        workers=args.workers)
+                        workers=args.workers,
+                        heldout_env=None if args.heldout_duration is None
+                        else {"duration": args.heldout_duration})
     print(f"wrote {path} and {args.figure}")
     return 0
 
