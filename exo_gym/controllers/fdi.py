@@ -264,7 +264,10 @@ def calibrate_scenario(scenario: str = "nominal", seeds: Iterable[int] = (0, 1, 
     import exo_gym  # noqa: F401  (registers ExoFault-v0)
     from exo_gym.controllers import make
 
-    kwargs: dict[str, Any] = {"scenario": scenario}
+    from exo_gym.controllers import env_overrides
+
+    # The env the AFTC's parameter set comes with (its tuned waist trajectory).
+    kwargs: dict[str, Any] = {**env_overrides("aftc"), "scenario": scenario}
     if duration is not None:
         kwargs["duration"] = duration
     seeds = [int(s) for s in seeds]
