@@ -136,3 +136,14 @@ def test_policy_spec_parse_and_episode_key_identity() -> None:
         PolicySpec.parse("pftc?xi3")
     assert key(1).id == key(1).id != key(2).id
     assert code_version().startswith("0.") and "+" in code_version()
+
+
+def test_records_without_a_later_metric_read_as_nan() -> None:
+    from exo_gym.benchmark.metrics import METRIC_NAMES
+    from exo_gym.benchmark.store import records_frame
+
+    rec = {"policy": "p", "label": "p", "scenario": "s", "seed": 0, "key_id": "k"}
+    rec.update({m: 1.0 for m in METRIC_NAMES[:-1]})
+    df = records_frame([rec])
+    assert list(df.columns[4:4 + len(METRIC_NAMES)]) == list(METRIC_NAMES)
+    assert df[METRIC_NAMES[-1]].isna().all() and (df[METRIC_NAMES[0]] == 1.0).all()

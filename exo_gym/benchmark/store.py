@@ -225,7 +225,9 @@ def records_frame(records: list[dict[str, Any]]) -> Any:
         return pd.DataFrame(columns=[*front, *KEY_FIELDS[1:]])
     df = pd.DataFrame.from_records(records)
     for m in METRIC_NAMES:
-        df[m] = pd.to_numeric(df[m], errors="coerce").astype(float)
+        # A store written before a metric existed has no column for it: NaN.
+        df[m] = (pd.to_numeric(df[m], errors="coerce").astype(float) if m in df.columns
+                 else float("nan"))
     df["seed"] = df["seed"].astype(int)
     rest = [c for c in df.columns if c not in front]
     df = df[[c for c in front if c in df.columns] + rest]
