@@ -140,8 +140,11 @@ def _bars(plt: Any, fig_dir: Path, summary: Any) -> Path:
         m = sel[sel["metric"] == metric].set_index("policy").reindex(policies)
         mean = m["mean"].to_numpy(float)
         err = np.vstack([mean - m["ci_low"].to_numpy(float), m["ci_high"].to_numpy(float) - mean])
+        # A percentile interval need not contain the mean (skewed, few seeds), and rounding
+        # can put a constant's mean a hair outside its interval: draw no negative bar.
+        err = np.clip(np.nan_to_num(err), 0.0, None)
         x = np.arange(len(policies))
-        bars = ax.bar(x, np.nan_to_num(mean), yerr=np.nan_to_num(err), capsize=3, color="C0")
+        bars = ax.bar(x, np.nan_to_num(mean), yerr=err, capsize=3, color="C0")
         for bar, oracle in zip(bars, m["oracle"].fillna(False), strict=True):
             if oracle:
                 bar.set_hatch("//")
