@@ -34,7 +34,7 @@ leaderboard: $(STAMP)
 	MUJOCO_GL=egl $(VENV)/bin/exo-gym leaderboard --suite paper --seeds 5 $(POLICIES) --out results
 
 perf: $(STAMP)
-	MUJOCO_GL=egl $(VENV)/bin/exo-gym perf --out results
+	MUJOCO_GL=egl $(VENV)/bin/exo-gym perf --out results --repeats 3 --episodes 16 --episode-s 4
 
 clean:
 	rm -rf build dist *.egg-info scratch

@@ -221,6 +221,21 @@ def to_markdown(res: dict[str, Any], command: str) -> str:
         f"(target {TARGETS['sweep_scaling']}x, "
         f"{'met' if r['sweep_scaling'] >= TARGETS['sweep_scaling'] else 'missed'}).",
         "",
+        "## What limits the missed targets",
+        "",
+        f"* env.step costs {1e6 / res['env_nominal_per_s']:.0f} us against "
+        f"{1e6 / raw_ctrl:.0f} us of physics: the rest is Python per step (reference "
+        "evaluation, multi-body ZMP and reaction wrench, cuff forces, fault engine, "
+        "observation, reward and the `info` dict of ground truth the contract asks for). "
+        "Reaching 70 % would leave about a third of the physics time for all of it, which "
+        "plain Python cannot do; it needs the step loop in compiled code or batched envs.",
+        "* Closed loop adds each controller's own step (one `nominal.dynamics` call plus "
+        "its law; the AFTC also runs the observer and FDI).",
+        "* A sweep starts its worker processes (forkserver; each imports Gymnasium and "
+        "MuJoCo and builds its envs) and the two cores are shared with everything else "
+        "on the machine: short sweeps pay the start-up more than the second core gains; "
+        "the gain grows with the number and length of episodes.",
+        "",
     ]
     return "\n".join(lines)
 
