@@ -123,7 +123,6 @@ def test_kill_9_mid_sweep_then_rerun_equals_an_uninterrupted_run(tmp_path: Path)
     assert len(results.read_text().splitlines()) == 12
 
 
-@pytest.mark.slow
 def test_ray_executor_gives_the_local_numbers(tmp_path: Path) -> None:
     ray = pytest.importorskip("ray")
     ray.init(num_cpus=2, include_dashboard=False,
