@@ -584,11 +584,6 @@ def test_full_env_bias_fault_is_isolated() -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason=(
-    "measured (seed 0, defaults): the hip_r estimate is 17.98 N m at onset + 0.3 s, "
-    "held through the stance-switch blank that starts then (error 2.05 N m = 10.3 %); "
-    "within 10 % from onset + 0.4 s on (max error 1.85 N m, 0.7 N m after 1.5 s). The "
-    "lumped estimate also carries the hip's friction and cuff torque (about 1 N m rms)"))
 def test_full_env_bias_fault_is_estimated_within_0p3_s() -> None:
     onset, joint, bias = HIP_BIAS
     check_bias_estimate(hip_bias_run(), joint, bias, onset)
