@@ -20,7 +20,7 @@ import numpy as np
 
 from exo_gym.env import zmp as zmp_mod
 from exo_gym.env.impact import ImpactMap
-from exo_gym.joints import N_JOINTS, Side, other_side
+from exo_gym.joints import Side, other_side
 from exo_gym.model.chain import Chain
 
 
@@ -176,7 +176,3 @@ class PinnedPhysics:
             return float(xp[s[f"heel_{st}"], 0]), float(xp[s[f"toe_{st}"], 0])
         xs = xp[[s["heel_r"], s["toe_r"], s["heel_l"], s["toe_l"]], 0]
         return float(xs.min()), float(xs.max())
-
-    def zeros(self) -> np.ndarray:
-        """A zero joint vector (helper for callers)."""
-        return np.zeros(N_JOINTS)

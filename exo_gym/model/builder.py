@@ -138,6 +138,29 @@ def _add_joint(b: mujoco.MjsBody, name: str, reversed_: bool, jp: JointParams,
         j.frictionloss = jp.frictionloss_nm[kind] * scale
 
 
+def _limb(parent: mujoco.MjsBody, kind: str, side: str, joint: str, reversed_: bool,
+          pos: list[float], body: BodyModel, jp: JointParams, friction: bool,
+          rgba: list[float]) -> mujoco.MjsBody:
+    """A thigh or shank: frame at the joint to its parent, along -z (proximal to distal)
+    or, in a reversed (stance) leg, along +z from its distal joint."""
+    seg = body.segments[f"{kind}_{side}"]
+    L = seg.length_m
+
+    def along(x: float) -> np.ndarray:
+        """Point at distance x (m) from the proximal joint, in the body frame."""
+        return np.array([0.0, 0.0, L - x if reversed_ else -x])
+
+    b = parent.add_body()
+    b.name = f"{kind}_{side}"
+    b.pos = pos
+    _add_joint(b, joint, reversed_, jp, friction)
+    _set_inertial(b, seg.mass_kg, along(seg.com_from_proximal_m), seg.inertia_kgm2)
+    _capsule(b, np.zeros(3), along(0.0) if reversed_ else along(L),
+             0.06 if kind == "thigh" else 0.045, rgba)
+    _cuff_site(b, kind, side, along(CUFF_FRACTION[kind] * L))
+    return b
+
+
 def build_spec(body: BodyModel, stance: Side, *, joints: JointParams | None = None,
                friction: bool = True, timestep_s: float = 0.0005,
                floating: bool = False) -> mujoco.MjSpec:
@@ -212,25 +235,10 @@ def build_spec(body: BodyModel, stance: Side, *, joints: JointParams | None = No
             jb.type = jtype
             jb.axis = axis
 
-    shank = foot.add_body()
-    shank.name = f"shank_{st}"
-    shank.pos = [0.0, 0.0, ha]
-    s = seg[f"shank_{st}"]
-    _add_joint(shank, f"ankle_{st}", True, jp, friction)
-    _set_inertial(shank, s.mass_kg, np.array([0.0, 0.0, Lsh - s.com_from_proximal_m]),
-                  s.inertia_kgm2)
-    _capsule(shank, np.zeros(3), np.array([0.0, 0.0, Lsh]), 0.045, col[st])
-    _cuff_site(shank, "shank", st, np.array([0.0, 0.0, Lsh * (1 - CUFF_FRACTION["shank"])]))
-
-    thigh = shank.add_body()
-    thigh.name = f"thigh_{st}"
-    thigh.pos = [0.0, 0.0, Lsh]
-    t = seg[f"thigh_{st}"]
-    _add_joint(thigh, f"knee_{st}", True, jp, friction)
-    _set_inertial(thigh, t.mass_kg, np.array([0.0, 0.0, Lth - t.com_from_proximal_m]),
-                  t.inertia_kgm2)
-    _capsule(thigh, np.zeros(3), np.array([0.0, 0.0, Lth]), 0.06, col[st])
-    _cuff_site(thigh, "thigh", st, np.array([0.0, 0.0, Lth * (1 - CUFF_FRACTION["thigh"])]))
+    shank = _limb(foot, "shank", st, f"ankle_{st}", True, [0.0, 0.0, ha], body, jp, friction,
+                  col[st])
+    thigh = _limb(shank, "thigh", st, f"knee_{st}", True, [0.0, 0.0, Lsh], body, jp, friction,
+                  col[st])
 
     pelvis = thigh.add_body()
     pelvis.name = "pelvis"
@@ -263,24 +271,10 @@ def build_spec(body: BodyModel, stance: Side, *, joints: JointParams | None = No
     head.rgba = [0.8, 0.7, 0.6, 1.0]
 
     # Swing leg, proximal to distal: pelvis -> thigh -> shank -> foot.
-    thigh_o = pelvis.add_body()
-    thigh_o.name = f"thigh_{sw}"
-    t = seg[f"thigh_{sw}"]
-    _add_joint(thigh_o, f"hip_{sw}", False, jp, friction)
-    _set_inertial(thigh_o, t.mass_kg, np.array([0.0, 0.0, -t.com_from_proximal_m]),
-                  t.inertia_kgm2)
-    _capsule(thigh_o, np.zeros(3), np.array([0.0, 0.0, -Lth]), 0.06, col[sw])
-    _cuff_site(thigh_o, "thigh", sw, np.array([0.0, 0.0, -Lth * CUFF_FRACTION["thigh"]]))
-
-    shank_o = thigh_o.add_body()
-    shank_o.name = f"shank_{sw}"
-    shank_o.pos = [0.0, 0.0, -Lth]
-    s = seg[f"shank_{sw}"]
-    _add_joint(shank_o, f"knee_{sw}", False, jp, friction)
-    _set_inertial(shank_o, s.mass_kg, np.array([0.0, 0.0, -s.com_from_proximal_m]),
-                  s.inertia_kgm2)
-    _capsule(shank_o, np.zeros(3), np.array([0.0, 0.0, -Lsh]), 0.045, col[sw])
-    _cuff_site(shank_o, "shank", sw, np.array([0.0, 0.0, -Lsh * CUFF_FRACTION["shank"]]))
+    thigh_o = _limb(pelvis, "thigh", sw, f"hip_{sw}", False, [0.0, 0.0, 0.0], body, jp,
+                    friction, col[sw])
+    shank_o = _limb(thigh_o, "shank", sw, f"knee_{sw}", False, [0.0, 0.0, -Lth], body, jp,
+                    friction, col[sw])
 
     foot_o = shank_o.add_body()
     foot_o.name = f"foot_{sw}"

@@ -39,14 +39,11 @@ class Chain:
         self.site_id = {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_SITE, i): i
                         for i in range(model.nsite)}
         self.root_body = self.body_id["foot_r" if stance == "right" else "foot_l"]
-        self.body_ids = np.array([self.body_id[n] for n in SEGMENTS], dtype=np.intp)
-        self.mass = model.body_mass[self.body_ids].copy()
-        self.inertia_y = model.body_inertia[self.body_ids, 1].copy()
-        self.total_mass = float(self.mass.sum())
         # All bodies but the world, in MuJoCo's order: a slice reads without copying.
         self.body_slice = slice(1, model.nbody)
         self.body_mass = model.body_mass[1:].copy()
         self.body_inertia_y = model.body_inertia[1:, 1].copy()
+        self.total_mass = float(self.body_mass.sum())
         self._ix = np.ix_(self.dadr, self.dadr)
 
     def set_state(self, data: mujoco.MjData, q: np.ndarray, dq: np.ndarray) -> None:
