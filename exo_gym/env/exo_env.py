@@ -91,8 +91,7 @@ class ExoFaultEnv(gym.Env):
         self.reference = GaitReference(self.body, stride_time_s=cfg.stride_time, waist=waist)
         self.fault_engine = FaultEngine(self.scenario, self.dt, self.torque_limits)
         self._plant_cache: tuple[dict[str, mujoco.MjModel], dict[str, mujoco.MjModel]] | None = None
-        pinned, floating = self._plant_models(None)
-        self.physics = PinnedPhysics(pinned, cfg.n_substeps, floating)
+        self.physics = self._new_physics(*self._plant_models(None))
         hs = self.scenario.human
         k = hs.cuff_stiffness if hs.cuff_stiffness is not None else cfg.cuff_stiffness_n_m
         b = hs.cuff_damping if hs.cuff_damping is not None else cfg.cuff_damping_n_s_m
@@ -137,6 +136,24 @@ class ExoFaultEnv(gym.Env):
         return (compile_pair(body, joints=jp, friction=fr, timestep_s=ts),
                 compile_pair(body, joints=jp, friction=fr, timestep_s=ts, floating=True))
 
+    def _new_physics(self, models: dict[str, mujoco.MjModel],
+                     floating: dict[str, mujoco.MjModel]) -> PinnedPhysics:
+        """The plant object for compiled ``models`` (and their floating-root twins)."""
+        return PinnedPhysics(models, self.config.n_substeps, floating)
+
+    def _update_stance(self, t: float) -> bool:
+        """Switch stance at the reference's heel strikes; True if it switched at ``t`` (s)."""
+        if self.reference.stance(t) != self.physics.stance:
+            self.physics.switch_stance()
+            return True
+        return False
+
+    def _update_fall(self, margin: float) -> None:
+        """A fall: the ZMP margin (m) negative for longer than ``fall_tolerance_s``."""
+        self._neg_margin_s = self._neg_margin_s + self.dt if margin < 0.0 else 0.0
+        if self._neg_margin_s > self.config.fall_tolerance_s:
+            self._fell = True
+
     @property
     def time(self) -> float:
         """Elapsed time in the episode (s)."""
@@ -166,7 +183,7 @@ class ExoFaultEnv(gym.Env):
         pert = sample_uncertainty(self.scenario.uncertainty, rng_unc)
         models, floating = self._plant_models(pert)
         if models["right"] is not self.physics.chains["right"].model:
-            self.physics = PinnedPhysics(models, self.config.n_substeps, floating)
+            self.physics = self._new_physics(models, floating)
             self._renderers.clear()
         self.perturbation = pert
         self.fault_engine.reset(rng_fault)
@@ -230,16 +247,12 @@ class ExoFaultEnv(gym.Env):
             return self._obs.copy(), 0.0, True, False, info
         zmp_mb, zmp_cop = ph.zmp()
         self._last_zmp = self._zmp_info(zmp_mb, zmp_cop, t)
-        if self.reference.stance(t_new) != ph.stance:
-            ph.switch_stance()
-            switched = True
+        switched = self._update_stance(t_new)
         q_true = ph.q()
         q_meas = self.fault_engine.sensor(t_new, q_true)
         self._write_obs(q_meas, t_new)
         margin = self._last_zmp["zmp_margin"]
-        self._neg_margin_s = self._neg_margin_s + self.dt if margin < 0.0 else 0.0
-        if self._neg_margin_s > self.config.fall_tolerance_s:
-            self._fell = True
+        self._update_fall(margin)
         terms = self.rewards.compute(q_true - self._obs[OBSERVATION_STRUCTURE["q_ref"]],
                                      margin, tau_cmd, self.cuffs.force_n)
         reward = float(sum(terms.values()))
