@@ -101,6 +101,15 @@ class AFTCParams(PFTCParams):
             "torque, x2^' = f + inj2 + M^-1 z^, z^' = 1.1 L_tau sign(w) (the coupling "
             "of the pinned model handled by M^-1); 'acceleration' the paper's literal "
             "form, z^ an acceleration with L = L_tau / M^_ii, fault torque M^ z^"))
+    observer_injection: str = field(default="momentum", metadata=spec(
+        unit="-", choices=("momentum", "diagonal"),
+        doc="with observer_input='torque': where the output injections act. "
+            "'momentum' weights the position error by M^ and maps the injections back "
+            "through M^-1 (observer module, 'Coupled input'): each joint's torque "
+            "estimate sees its own error only, with gains of L_tau; 'diagonal' the "
+            "per-joint gains of L_tau (M^-1)_ii, whose cross-talk through the coupled "
+            "M^-1 left slow 1-2 N m errors on ExoFault-v0 with a zero true unknown "
+            "torque (frictionless, cuff-free plant)"))
     observer_discretisation: str = field(default="taylor", metadata=spec(
         unit="-", choices=DISCRETISATIONS,
         doc="observer integration scheme (observer module)"))
@@ -165,6 +174,7 @@ class AFTC(PFTC):
                                  self.dt, p.fdi_filter_hz, p.fdi_isolation_s)
         self._blank_steps = round(p.switch_blank_s / self.dt)
         self._torque_input = p.observer_input == "torque"
+        self._momentum = self._torque_input and p.observer_injection == "momentum"
         self._a3_tau = 1.1 * self._l_tau
 
     def _thresholds(self) -> np.ndarray:
@@ -243,8 +253,12 @@ class AFTC(PFTC):
         if self._torque_input:
             m_inv = np.linalg.inv(m)
             f = m_inv @ (tau_applied - h)
-            self.observer.update(meas.q, f, self._l_tau * np.diag(m_inv), input_map=m_inv,
-                                 input_rate=self._a3_tau)
+            if self._momentum:
+                self.observer.update(meas.q, f, input_map=m_inv, input_rate=self._a3_tau,
+                                     output_map=m)
+            else:
+                self.observer.update(meas.q, f, self._l_tau * np.diag(m_inv),
+                                     input_map=m_inv, input_rate=self._a3_tau)
         else:
             f = np.asarray(np.linalg.solve(m, tau_applied - h), dtype=float)
             self.observer.update(meas.q, f, self._l_tau / np.diag(m))

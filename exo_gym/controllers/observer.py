@@ -13,6 +13,24 @@ acceleration, with the gains a1 = 2 L^(1/3), a2 = 1.5 L^(1/2), a3 = 1.1 L, where
 bounds |d'|, the rate of change of the unknown acceleration d (fault, uncertainty,
 disturbance). In continuous time z^ = d and x2^ = dq after a finite time.
 
+Coupled input (``update(..., input_map=M^-1, output_map=M)``). When the unknown input
+is a joint torque entering through the inverse of a coupled inertia matrix M,
+x2^' = f + M^-1 (...) + M^-1 z^, per-joint injections on e_o see every joint's torque
+error through the off-diagonal terms of M^-1: on a stance leg whose inertia is hundreds
+of times the swing leg's, a torque error on one joint moves the others' position errors
+and the sign injections cross-talk into slow limit cycles. The injections are then
+applied in momentum coordinates, with E = M e_o:
+
+    W     = a1 sig^(2/3)(E)                    (N m s)
+    x1^'  = x2^ + M^-1 W
+    x2^'  = f + M^-1 (a2 sig^(1/2)(W) + z^)
+    z^'   = a3 sign(W)
+
+For M locally constant the errors (E, M e_x2, d - z^) obey Levant's differentiator
+channel by channel, with unit input map and the gains of the torque-rate bound L_tau
+(N m/s); the neglected terms are M' times the observer errors, which vanish with
+them. For a diagonal M the form reduces exactly to per-joint gains from L_tau / M_ii.
+
 Discretisation at the control period dt (``discretisation``):
 
 * ``"taylor"`` (default): explicit Euler plus the second-order Taylor term of the
@@ -136,7 +154,8 @@ class SuperTwistingObserver:
 
     def update(self, y: np.ndarray, f: np.ndarray, lipschitz: np.ndarray | None = None,
                input_map: np.ndarray | None = None,
-               input_rate: np.ndarray | None = None) -> None:
+               input_rate: np.ndarray | None = None,
+               output_map: np.ndarray | None = None) -> None:
         """Advance one period.
 
         Parameters
@@ -156,16 +175,29 @@ class SuperTwistingObserver:
             With ``input_map``: the gain a3 of z^' = a3 sign(w) in input units per
             second (1.1 x the bound on the input's rate); default the a3 of
             ``lipschitz``.
+        output_map : ndarray, shape (n, n), optional
+            With ``input_map`` = M^-1: M itself, the injections then act in momentum
+            coordinates (module docstring, "Coupled input"): the output error is
+            weighted, E = M e_o, and w, a2 sig^(1/2)(W) are mapped back through M^-1.
+            ``lipschitz`` is then the bound on the input's rate (N m/s) for every layer.
         """
         if lipschitz is not None:
             self.set_lipschitz(lipschitz)
         dt = self.dt
         e_o = y - self.x1
-        w = self.a1 * np.abs(e_o) ** (2.0 / 3.0) * np.sign(e_o)
-        inj2 = self.a2 * np.sqrt(np.abs(w)) * np.sign(w)
-        a3 = self.a3 if input_rate is None else input_rate
-        inj3 = a3 * np.sign(w)
         b = input_map
+        if output_map is not None and b is not None:
+            e_m = output_map @ e_o                     # momentum-like error (N m s^2)
+            w_m = self.a1 * np.abs(e_m) ** (2.0 / 3.0) * np.sign(e_m)      # N m s
+            w = b @ w_m
+            inj2 = b @ (self.a2 * np.sqrt(np.abs(w_m)) * np.sign(w_m))
+            sign_w = np.sign(w_m)
+        else:
+            w = self.a1 * np.abs(e_o) ** (2.0 / 3.0) * np.sign(e_o)
+            inj2 = self.a2 * np.sqrt(np.abs(w)) * np.sign(w)
+            sign_w = np.sign(w)
+        a3 = self.a3 if input_rate is None else input_rate
+        inj3 = a3 * sign_w
         if self.discretisation == "semi_implicit":
             self.z = self.z + dt * inj3
             bz = self.z if b is None else b @ self.z
