@@ -44,15 +44,29 @@ class PinnedPhysics:
         self.chains: dict[str, Chain] = {s: Chain(m, s) for s, m in models.items()}  # type: ignore[arg-type]
         self.datas = {s: mujoco.MjData(m) for s, m in models.items()}
         self.n_substeps = int(n_substeps)
-        self.stance: Side = "right"
+        self._stance: Side = "right"
         self._sites: dict[str, dict[str, int]] = {
             s: {k: c.site_id[k] for k in ("heel_r", "toe_r", "heel_l", "toe_l")}
             for s, c in self.chains.items()
         }
         self.landing = np.full(4, np.nan)
-        self._warn_bad = np.array([int(w) for w in (mujoco.mjtWarning.mjWARN_BADQACC,
-                                                    mujoco.mjtWarning.mjWARN_BADQVEL,
-                                                    mujoco.mjtWarning.mjWARN_BADQPOS)])
+        self._warn_bad = tuple(int(w) for w in (mujoco.mjtWarning.mjWARN_BADQACC,
+                                                mujoco.mjtWarning.mjWARN_BADQVEL,
+                                                mujoco.mjtWarning.mjWARN_BADQPOS))
+        # Per-stance bindings for the per-step readers: views into each MjData (its
+        # buffers never move) and the site indices the readers need, fixed once.
+        self._bound = {s: _Bound(c, self.datas[s]) for s, c in self.chains.items()}
+        self._b = self._bound["right"]
+
+    @property
+    def stance(self) -> Side:
+        """The pinned foot, ``"right"`` or ``"left"``."""
+        return self._stance
+
+    @stance.setter
+    def stance(self, side: Side) -> None:
+        self._stance = side
+        self._b = self._bound[side]
 
     @property
     def chain(self) -> Chain:
@@ -83,11 +97,13 @@ class PinnedPhysics:
 
     def q(self) -> np.ndarray:
         """True joint positions (rad), shape (7,), a copy."""
-        return self.chain.get_q(self.data)
+        b = self._b
+        return b.qpos[b.qadr]
 
     def dq(self) -> np.ndarray:
         """True joint velocities (rad/s), shape (7,), a copy."""
-        return self.chain.get_dq(self.data)
+        b = self._b
+        return b.qvel[b.dadr]
 
     def step(self, torque: np.ndarray, qfrc_extra: np.ndarray) -> bool:
         """Advance one control period.
@@ -105,18 +121,23 @@ class PinnedPhysics:
             False if the simulation diverged (non-finite state, or MuJoCo's reset after
             a bad qpos/qvel/qacc); the state is then left as MuJoCo left it.
         """
-        m, d, c = self.model, self.data, self.chain
-        d.ctrl[:] = torque
-        d.qfrc_applied[c.dadr] = qfrc_extra
+        b = self._b
+        m, d = b.model, b.data
+        b.ctrl[:] = torque
+        b.qfrc_applied[b.dadr] = qfrc_extra
+        step = mujoco.mj_step
         for _ in range(self.n_substeps):
-            mujoco.mj_step(m, d)
+            step(m, d)
         # After mj_step, kinematics, qacc and velocities belong to the start of the last
         # substep, a consistent set for the ZMP and the reaction wrench.
         mujoco.mj_rnePostConstraint(m, d)
         # MuJoCo answers a bad qpos/qvel/qacc by resetting the data and counting a
         # warning; a NaN velocity fails the comparison too.
-        bad = int(d.warning.number[self._warn_bad].sum())
-        return bool(bad == 0 and np.abs(d.qvel).max() < 1e3)
+        w = b.warnings
+        i, j, k = self._warn_bad
+        if w[i] or w[j] or w[k]:
+            return False
+        return bool(np.abs(b.qvel).max() < 1e3)
 
     def switch_stance(self) -> None:
         """Pass stance to the other foot, pinned flat where its ankle is."""
@@ -148,14 +169,17 @@ class PinnedPhysics:
 
     # ----------------------------------------------------------------- readers
     def zmp(self) -> tuple[float, float]:
-        """ZMP x (m): multi-body formula and stance-foot centre of pressure."""
-        return zmp_mod.zmp_multibody(self.chain, self.data), zmp_mod.zmp_cop(self.chain,
-                                                                              self.data)[0]
+        """ZMP x (m): multi-body formula and stance-foot centre of pressure.
+
+        The values of :func:`exo_gym.env.zmp.zmp_multibody` and
+        :func:`exo_gym.env.zmp.zmp_cop` (same bits), read through bound views.
+        """
+        z = self._b.zmp
+        return z.multibody(), z.cop()
 
     def com(self) -> np.ndarray:
         """Whole-body CoM (x, z) in m."""
-        c = self.data.subtree_com[self.chain.root_body]
-        return np.array([c[0], c[2]])
+        return self._b.com_xz.copy()
 
     def feet_x(self) -> dict[str, float]:
         """Heel and toe x (m) of both feet."""
@@ -164,15 +188,34 @@ class PinnedPhysics:
 
     def swing_clearance(self) -> float:
         """Lowest height (m) of the swing foot's heel and toe above the ground."""
-        sw = "l" if self.stance == "right" else "r"
-        s, xp = self._sites[self.stance], self.data.site_xpos
-        return float(min(xp[s[f"heel_{sw}"], 2], xp[s[f"toe_{sw}"], 2]))
+        b = self._b
+        xp = b.site_xpos
+        return float(min(xp[b.swing_heel, 2], xp[b.swing_toe, 2]))
 
     def support(self, double: bool) -> tuple[float, float]:
         """Support interval (x_min, x_max) in m: stance foot, or both feet if ``double``."""
-        s, xp = self._sites[self.stance], self.data.site_xpos
-        st = "r" if self.stance == "right" else "l"
+        b = self._b
+        xp = b.site_xpos
         if not double:
-            return float(xp[s[f"heel_{st}"], 0]), float(xp[s[f"toe_{st}"], 0])
-        xs = xp[[s["heel_r"], s["toe_r"], s["heel_l"], s["toe_l"]], 0]
-        return float(xs.min()), float(xs.max())
+            return float(xp[b.stance_heel, 0]), float(xp[b.stance_toe, 0])
+        xs = xp[b.feet, 0]
+        return float(np.minimum.reduce(xs)), float(np.maximum.reduce(xs))
+
+
+class _Bound:
+    """One stance model's data views and indices, taken once (MjData buffers never move)."""
+
+    def __init__(self, chain: Chain, data: mujoco.MjData) -> None:
+        self.model, self.data = chain.model, data
+        self.qadr, self.dadr = chain.qadr, chain.dadr
+        self.qpos, self.qvel = data.qpos, data.qvel
+        self.ctrl, self.qfrc_applied = data.ctrl, data.qfrc_applied
+        self.warnings = data.warning.number
+        self.site_xpos = data.site_xpos
+        self.com_xz = data.subtree_com[chain.root_body][::2]
+        self.zmp = zmp_mod.ZmpReader(chain, data)
+        sid = chain.site_id
+        st, sw = ("r", "l") if chain.stance == "right" else ("l", "r")
+        self.stance_heel, self.stance_toe = sid[f"heel_{st}"], sid[f"toe_{st}"]
+        self.swing_heel, self.swing_toe = sid[f"heel_{sw}"], sid[f"toe_{sw}"]
+        self.feet = np.array([sid["heel_r"], sid["toe_r"], sid["heel_l"], sid["toe_l"]])

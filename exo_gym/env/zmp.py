@@ -120,3 +120,58 @@ def support_margin(x: float, support: tuple[float, float]) -> float:
     """
     lo, hi = support
     return float(min(x - lo, hi - x))
+
+
+class ZmpReader:
+    """Both ZMP readers of one (chain, data) pair, bound once for per-step use.
+
+    The same operations in the same order as :func:`zmp_multibody` and :func:`zmp_cop`,
+    so the same bits, on column views into ``data`` taken at construction (MjData
+    buffers never move): the per-step cost is the arithmetic, not the look-ups.
+
+    Parameters
+    ----------
+    chain : Chain
+        Named access to the model (the root body is the stance foot).
+    data : mujoco.MjData
+        The data it reads; read after ``mj_rnePostConstraint``.
+    """
+
+    def __init__(self, chain: Chain, data: mujoco.MjData) -> None:
+        b, root = chain.body_slice, chain.root_body
+        xipos, cvel, cacc = data.xipos[b], data.cvel[b], data.cacc[b]
+        self._x, self._z = xipos[:, 0], xipos[:, 2]
+        self._w, self._v3, self._v5 = cvel[:, 1], cvel[:, 3], cvel[:, 5]
+        self._dw, self._a3, self._a5 = cacc[:, 1], cacc[:, 3], cacc[:, 5]
+        self._com = data.subtree_com[root]
+        self._com_cop = data.subtree_com[chain.model.body_rootid[root]]
+        self._wrench = data.cfrc_int[root]
+        self._m = chain.body_mass
+        self._iy = chain.body_inertia_y
+        # The denominator's dot product runs over a strided column in zmp_multibody
+        # (a[:, 2] of an (n, 3) array); summing the same way gives the same bits.
+        self._az = np.zeros((xipos.shape[0], 3))
+
+    def multibody(self) -> float:
+        """:func:`zmp_multibody` of the bound data (m)."""
+        c0, _, c2 = self._com.tolist()
+        x, z, w, dw = self._x, self._z, self._w, self._dw
+        rx = x - c0
+        rz = z - c2
+        vx = self._v3 + w * rz
+        vz = self._v5 - w * rx
+        ax = self._a3 + dw * rz + w * vz
+        az = self._az
+        az[:, 2] = self._a5 - dw * rx - w * vx
+        m = self._m
+        num = np.dot(m, az[:, 2] * x) - np.dot(m, ax * z) - np.dot(self._iy, dw)
+        den = np.dot(m, az[:, 2])
+        return float(num / den) if den > 1e-9 else float("nan")
+
+    def cop(self) -> float:
+        """x of :func:`zmp_cop` of the bound data (m)."""
+        _, n1, _, f0, _, f2 = self._wrench.tolist()
+        c0, _, c2 = self._com_cop.tolist()
+        if f2 <= 1e-9:
+            return float("nan")
+        return c0 - (n1 + c2 * f0) / f2
