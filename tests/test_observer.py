@@ -1,4 +1,4 @@
-"""Tests of the third-order super-twisting observer and of the fault detector.
+"""Tests of the third-order super-twisting observer, the friction fit and the fault detector.
 
 The observer runs on a one-joint plant x'' = f(x, x', u) + d(t) with a known
 disturbance d of bounded derivative, integrated finely between observer samples.
@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from exo_gym.controllers.fdi import FaultDetector
+from exo_gym.controllers.friction import FrictionIdentifier
 from exo_gym.controllers.observer import (
     DISCRETISATIONS,
     SuperTwistingObserver,
@@ -268,3 +269,136 @@ def test_delayed_isolation_picks_the_largest_normalised_residual() -> None:
     assert out == {0.0: "hip_r", 0.1: "knee_r"}
     with pytest.raises(ValueError, match="isolation_s"):
         make_detector(isolation_s=-1.0)
+
+
+# ------------------------------------------------- momentum-coordinate injection
+def run_coupled(m: np.ndarray, d_tau: object, momentum: bool, steps: int = 1500,
+                lip: float = 200.0) -> np.ndarray:
+    """Torque form on a constant-inertia plant x'' = M^-1 d(t); z^ - d over time (N m)."""
+    m_inv = np.linalg.inv(m)
+    n = m.shape[0]
+    lip_tau = np.full(n, lip)
+    obs = SuperTwistingObserver(lip_tau if momentum else lip_tau * np.diag(m_inv), DT)
+    x, v = np.zeros(n), np.zeros(n)
+    obs.reset(x.copy(), v.copy())
+    n_sub = 10
+    err = []
+    for k in range(steps):
+        if momentum:
+            obs.update(x, np.zeros(n), input_map=m_inv, input_rate=1.1 * lip_tau, output_map=m)
+        else:
+            obs.update(x, np.zeros(n), lip_tau * np.diag(m_inv), input_map=m_inv,
+                       input_rate=1.1 * lip_tau)
+        for j in range(n_sub):
+            v = v + DT / n_sub * (m_inv @ d_tau((k + j / n_sub) * DT))
+            x = x + DT / n_sub * v
+        err.append(obs.z - d_tau((k + 1) * DT))
+    return np.array(err)
+
+
+def test_momentum_injection_equals_per_joint_gains_for_a_diagonal_inertia() -> None:
+    # With M diagonal, W = a1 sig^(2/3)(m e) mapped back by 1/m is a1 m^(-1/3) sig^(2/3)(e):
+    # the per-joint gains of L / m. The two forms give the same estimates.
+    m = np.diag([40.0, 0.3])
+
+    def d(t: float) -> np.ndarray:
+        return np.array([2.0 + np.sin(3.0 * t), -4.0 + 2.0 * np.cos(5.0 * t)])
+
+    np.testing.assert_allclose(run_coupled(m, d, True, 600), run_coupled(m, d, False, 600),
+                               rtol=1e-9, atol=1e-9)
+
+
+def test_momentum_injection_tracks_each_joint_torque_of_a_coupled_plant() -> None:
+    # Strongly coupled, badly scaled M (stance vs swing leg) and a smooth unknown torque
+    # on every joint with |d'| below L_tau: in momentum coordinates each channel is
+    # Levant's differentiator with unit input, so after convergence every joint's error
+    # stays in the sampled band O(L_tau dt), whatever the coupling.
+    m = np.array([[60.0, 8.0, 1.5], [8.0, 2.0, 0.4], [1.5, 0.4, 0.2]])
+    lip = 200.0
+
+    def d(t: float) -> np.ndarray:
+        return np.array([10.0 * np.sin(2.0 * t), 3.0 + 5.0 * np.sin(7.0 * t),
+                         -2.0 + 4.0 * np.cos(11.0 * t)])          # |d'| <= 44 N m/s
+
+    err = run_coupled(m, d, True, 2000, lip)
+    late = np.arange(len(err)) * DT > 0.5
+    assert np.abs(err[late]).max() < 5.0 * lip * DT, np.abs(err[late]).max(axis=0)
+
+
+# ------------------------------------------------------------- friction fit
+def friction_data(c: np.ndarray, v: np.ndarray, n: int, rng: np.random.Generator,
+                  noise: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+    """Gait-like velocities (rad/s) and z = c sign(dq) + v dq + white noise (N m)."""
+    t = np.arange(n)[:, None] * DT
+    dq = 3.0 * np.sin(2.0 * np.pi * t / 1.1 + np.arange(c.size)) + 0.5 * np.sin(9.0 * t)
+    z = c * np.sign(dq) + v * dq + noise * rng.standard_normal(dq.shape)
+    return dq, z
+
+
+def make_fit(**kw: float) -> FrictionIdentifier:
+    args = {"n": 3, "dt": DT, "memory_s": 3.0, "delay_s": 0.2, "prior": 1.0, "noise_nm": 0.5}
+    args.update(kw)
+    return FrictionIdentifier(**args)  # type: ignore[arg-type]
+
+
+def test_friction_fit_converges_to_the_coulomb_and_viscous_coefficients() -> None:
+    c, v = np.array([-0.5, -0.3, -0.8]), np.array([-0.3, -0.6, -0.1])
+    dq, z = friction_data(c, v, 4000, np.random.default_rng(0))
+    fit = make_fit()
+    for k in range(len(dq)):
+        fit.update(dq[k], z[k])
+    np.testing.assert_allclose(fit.theta[:, 0], c, atol=0.05)
+    np.testing.assert_allclose(fit.theta[:, 1], v, atol=0.03)
+    np.testing.assert_allclose(fit.torque(dq[-1]), c * np.sign(dq[-1]) + v * dq[-1], atol=0.2)
+
+
+def test_friction_fit_frozen_before_the_delay_never_saw_a_later_step() -> None:
+    # A 20 N m step in z at sample 2000, freeze 100 ms later (< delay 200 ms): the fit
+    # equals the fit of the same data without the step, bit for bit; frozen, it stays.
+    c, v = np.array([-0.5, -0.3, -0.8]), np.array([-0.3, -0.6, -0.1])
+    dq, z = friction_data(c, v, 2100, np.random.default_rng(1))
+    stepped = z.copy()
+    stepped[2000:] += 20.0
+    fits = []
+    for data in (z, stepped):
+        fit = make_fit()
+        for k in range(len(dq)):
+            fit.update(dq[k], data[k])
+        fit.freeze()
+        theta = fit.theta.copy()
+        fit.update(dq[0], data[0] + 100.0)
+        np.testing.assert_array_equal(fit.theta, theta)
+        fits.append(theta)
+    np.testing.assert_array_equal(fits[0], fits[1])
+
+
+def test_friction_fit_skips_invalid_samples_and_reset_clears() -> None:
+    c, v = np.array([-0.5, -0.3, -0.8]), np.array([-0.3, -0.6, -0.1])
+    dq, z = friction_data(c, v, 1500, np.random.default_rng(2))
+    plain, gated = make_fit(delay_s=0.0), make_fit(delay_s=0.0)
+    for k in range(len(dq)):
+        plain.update(dq[k], z[k])
+        gated.update(dq[k], z[k])
+        gated.update(dq[k], z[k] + 50.0, valid=False)    # garbage, marked invalid
+    np.testing.assert_array_equal(plain.theta, gated.theta)
+    gated.reset()
+    assert np.all(gated.theta == 0.0) and not gated.frozen
+
+
+def test_friction_fit_covariance_never_exceeds_the_prior_without_excitation() -> None:
+    # At rest sign(dq) = 0 and dq = 0: forgetting alone would inflate P without bound.
+    fit = make_fit(delay_s=0.0, memory_s=0.1)
+    for _ in range(3000):
+        fit.update(np.zeros(3), np.ones(3))
+    p0 = (1.0 / 0.5) ** 2
+    assert np.all(np.diagonal(fit.cov, axis1=1, axis2=2) <= p0 * (1.0 + 1e-12))
+    assert np.all(fit.theta == 0.0) and np.isfinite(fit.cov).all()
+
+
+@pytest.mark.parametrize("kw, match", [({"memory_s": 0.0}, "memory_s"),
+                                       ({"delay_s": -0.1}, "delay_s"),
+                                       ({"prior": -1.0}, "prior"),
+                                       ({"noise_nm": 0.0}, "noise_nm")])
+def test_friction_fit_rejects_bad_parameters(kw: dict, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        make_fit(**kw)

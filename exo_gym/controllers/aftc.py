@@ -22,6 +22,16 @@ Choices (named parameters):
   by the other joints' torques, and M^ z^ amplifies the stance joints' acceleration
   error. With V = e^T M^-1 e / 2 for the torque error e, the sign injection of the
   torque form decreases V whatever the coupling.
+* ``observer_injection = "momentum"``: with the torque input, the output injections act
+  on the position error weighted by M^ and are mapped back through M^-1, so that each
+  joint's torque estimate is driven by its own error (observer module, "Coupled
+  input"); per-joint gains L_tau (M^-1)_ii (``"diagonal"``) cross-talk through the
+  coupled M^-1 into slow errors of 1-2 N m on a plant without unknown torque.
+* ``friction_id = True``: z^ also carries what the nominal model lacks before any fault,
+  chiefly joint friction (about 2 N m on a swinging knee). A per-joint fit of
+  c sign(dq) + v dq to the fault-free z^ (:mod:`exo_gym.controllers.friction`), fed
+  ``friction_id_delay_s`` late and frozen at the first detection, is subtracted from
+  z^ in the fault-torque estimate and the FDI residual; the law still cancels all of z^.
 * ``velocity_source = "measured"``: the control uses the encoder finite difference;
   ``"observer"`` uses x2^ (the filter-free estimate the paper cites), which carries the
   observer's chatter into the velocity feedback.
@@ -55,6 +65,7 @@ import numpy as np
 
 from exo_gym.controllers.base import Measurement
 from exo_gym.controllers.fdi import FaultDetector, is_noisy_scenario
+from exo_gym.controllers.friction import FrictionIdentifier
 from exo_gym.controllers.observer import DISCRETISATIONS, SuperTwistingObserver
 from exo_gym.controllers.params import ParamsBase, SearchDim, document, spec
 from exo_gym.controllers.pftc import PFTC, PFTCParams
@@ -144,6 +155,36 @@ class AFTCParams(PFTCParams):
         doc="cut-off of the low-pass filter on M^ z^ that gives fault_torque_hat "
             "and the FDI residual (the raw estimate carries the observer's sampling "
             "chatter, about +-1.1 L_tau dt)"))
+    friction_id: bool = field(default=True, metadata=spec(
+        unit="-", choices=(True, False),
+        doc="separate the friction in z^ before reporting the fault torque: fit "
+            "c sign(dq) + v dq per joint to the fault-free z^ online, freeze the fit at "
+            "detection, report z^ minus the fit (friction module). The law still "
+            "cancels the whole z^. False: the fault-torque estimate is z^ itself"))
+    friction_id_memory_s: float = field(default=3.0, metadata=spec(
+        unit="s", gt=0.0,
+        doc="forgetting time constant of the friction fit: a few strides (1.1 s each by "
+            "default), so the fit spans swing and stance velocities of both signs"))
+    friction_id_delay_s: float = field(default=0.2, metadata=spec(
+        unit="s", ge=0.0,
+        doc="the friction fit uses z^ this late, so that at detection no post-onset "
+            "sample has entered it: above the detection latency of a fault worth "
+            "isolating (dwell 0.03 s plus the residual's filter and slew, about 0.06 s "
+            "for 20 N m) with margin for faults nearer the threshold"))
+    friction_id_start_s: float = field(default=0.05, metadata=spec(
+        unit="s", ge=0.0,
+        doc="samples of z^ before this time after reset are not fitted (z^ starts at 0 "
+            "and slews at 1.1 L_tau toward the initial unknown torque)"))
+    friction_id_prior: float = field(default=1.0, metadata=spec(
+        unit="N m | N m s/rad", gt=0.0,
+        doc="prior standard deviation of the Coulomb (N m) and viscous (N m s/rad) "
+            "coefficients around 0: the order of a geared joint's friction; a ridge "
+            "that keeps a joint barely moving from an ill-conditioned fit"))
+    friction_id_noise_nm: float = field(default=0.5, metadata=spec(
+        unit="N m", gt=0.0,
+        doc="standard deviation of z^ about the friction model in the fit: the "
+            "observer's sampling chatter, a few 1.1 L_tau dt (0.25 N m at L_tau = "
+            "224 N m/s, 1 kHz)"))
     switch_blank_s: float = field(default=0.08, metadata=spec(
         unit="s", ge=0.0,
         doc="stance-switch safeguard: for this long after the stance flag changes, "
@@ -176,6 +217,10 @@ class AFTC(PFTC):
         self._torque_input = p.observer_input == "torque"
         self._momentum = self._torque_input and p.observer_injection == "momentum"
         self._a3_tau = 1.1 * self._l_tau
+        self.friction = FrictionIdentifier(N_JOINTS, self.dt, p.friction_id_memory_s,
+                                           p.friction_id_delay_s, p.friction_id_prior,
+                                           p.friction_id_noise_nm)
+        self._friction_start = round(p.friction_id_start_s / self.dt)
 
     def _thresholds(self) -> np.ndarray:
         """The threshold set for the env's operating condition (``fdi_condition``)."""
@@ -192,7 +237,9 @@ class AFTC(PFTC):
         self.fdi.reset()
         self._m = np.eye(N_JOINTS)
         self._h = np.zeros(N_JOINTS)
+        self.friction.reset()
         self._fault_raw = np.zeros(N_JOINTS)
+        self._friction_hat = np.zeros(N_JOINTS)
         self._blank = False
 
     def _control(self, meas: Measurement) -> np.ndarray:
@@ -211,20 +258,23 @@ class AFTC(PFTC):
             self._on_switch(meas, m)
         self._m, self._h = m, h
         self._blank = since is not None and since < self._blank_steps
+        # Held unknown torque while blanked: the held fault residual plus the friction
+        # fit at the present velocity (the law cancels the whole unknown torque).
+        held = self.fdi.residual + self.friction.torque(meas.dq) if self._blank else None
         if p.accel_source == "observer":
             if self.step_count == 0:
                 acc = meas.ddq_ref
             elif self._blank:
                 # The observer's acceleration is unreliable while it reconverges: use
                 # the model with the held torque estimate.
-                acc = np.linalg.solve(m, self.last_action + self.fdi.residual - h)
+                acc = np.linalg.solve(m, self.last_action + held - h)
             else:
                 acc = obs.acceleration
         else:
             acc = self._acceleration(meas, m, h, dq)
         tau = self._sliding_torque(meas, dq, acc, m, h)
         if p.compensate:
-            tau = tau - (self.fdi.residual if self._blank else self._torque_estimate(m))
+            tau = tau - (held if held is not None else self._torque_estimate(m))
         return tau
 
     def _torque_estimate(self, m: np.ndarray) -> np.ndarray:
@@ -263,18 +313,32 @@ class AFTC(PFTC):
             f = np.asarray(np.linalg.solve(m, tau_applied - h), dtype=float)
             self.observer.update(meas.q, f, self._l_tau / np.diag(m))
         self._fault_raw = self._torque_estimate(m)
-        self.fdi.update(self._fault_raw, self.time_s, hold=self._blank)
+        fault = self._fault_raw
+        if self.params.friction_id:
+            fr = self.friction
+            if self.fdi.detection_time is not None and not fr.frozen:
+                fr.freeze()
+            fr.update(meas.dq, self._fault_raw,
+                      valid=not self._blank and self.step_count >= self._friction_start)
+            self._friction_hat = fr.torque(meas.dq)
+            fault = self._fault_raw - self._friction_hat
+        self.fdi.update(fault, self.time_s, hold=self._blank)
 
     def diagnostics(self) -> dict[str, Any]:
         """PFTC signals plus ``dq_hat`` (rad/s), ``z_hat`` (rad/s^2), ``fault_torque_hat``
-        (N m: M^ z^ low-pass filtered at ``fdi_filter_hz``, the FDI residual; also under
-        ``fdi_residual``), ``fault_torque_raw`` (N m: unfiltered M^ z^, what eq. 10
-        cancels), ``fault_detected`` (7 bools), ``detection_time`` (s or None),
-        ``isolated_joint`` (name or None); all copies."""
+        (N m: M^ z^ less the friction fit, low-pass filtered at ``fdi_filter_hz``, the FDI
+        residual; also under ``fdi_residual``), ``fault_torque_raw`` (N m: unfiltered
+        M^ z^, what eq. 10 cancels), ``friction_hat`` (N m: the friction fit at the
+        last velocity), ``friction_coef`` (shape (7, 2): the fit's Coulomb (N m) and
+        viscous (N m s/rad) coefficients of the unknown torque), ``fault_detected``
+        (7 bools), ``detection_time`` (s or None), ``isolated_joint`` (name or None);
+        all copies."""
         fdi = self.fdi
         return {**super().diagnostics(),
                 "dq_hat": self.observer.x2.copy(), "z_hat": self.observer.z.copy(),
                 "fault_torque_hat": fdi.residual.copy(),
                 "fault_torque_raw": self._fault_raw.copy(),
+                "friction_hat": self._friction_hat.copy(),
+                "friction_coef": self.friction.theta.copy(),
                 "fdi_residual": fdi.residual.copy(), "fault_detected": fdi.flags.copy(),
                 "detection_time": fdi.detection_time, "isolated_joint": fdi.isolated_joint}

@@ -262,9 +262,7 @@ def calibrate_scenario(scenario: str = "nominal", seeds: Iterable[int] = (0, 1, 
     import gymnasium as gym
 
     import exo_gym  # noqa: F401  (registers ExoFault-v0)
-    from exo_gym.controllers import make
-
-    from exo_gym.controllers import env_overrides
+    from exo_gym.controllers import env_overrides, make
 
     # The env the AFTC's parameter set comes with (its tuned waist trajectory).
     kwargs: dict[str, Any] = {**env_overrides("aftc"), "scenario": scenario}
