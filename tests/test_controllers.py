@@ -543,7 +543,7 @@ def check_bias_estimate(r: dict, joint: str, bias: float, onset: float) -> None:
     late = r["t"] >= onset + 0.3
     assert late.any()
     err = np.abs(est[late] - r["fault"][late, i])
-    assert np.all(err <= 0.1 * bias), err.max()
+    assert np.all(err <= 0.1 * abs(bias)), err.max()
 
 
 def check_bias_isolation(r: dict, joint: str, onset: float) -> None:
@@ -556,15 +556,28 @@ def check_bias_isolation(r: dict, joint: str, onset: float) -> None:
     assert onset < last["detection_time"] < onset + 0.3
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "measured with the shipped (tuned) aftc set: isolation and no early flag hold, but the "
-    "knee_r estimate error after onset + 0.3 s peaks at 2.19 N m (11.0 % of 20 N m; 10 % "
-    "asked); the lumped estimate also carries the joint's friction and cuff torque"))
 def test_full_env_smoke_bias_across_stance_switches() -> None:
     # Fast version of the acceptance test: stance switches at 0.55 s and 1.1 s, one
     # before onset (no flag from the impact) and one during the fault (estimate held).
     onset, joint, bias = 0.7, "knee_r", 20.0
     r = run_env("aftc", bias_card(joint, bias, onset, 1.3))
+    check_bias_isolation(r, joint, onset)
+    check_bias_estimate(r, joint, bias, onset)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("joint, bias, onset", [
+    ("knee_r", 15.0, 0.4),          # within the first stride: a short friction fit
+    ("ankle_r", 30.0, 1.5),
+    ("knee_l", -20.0, 2.3),
+    ("ankle_l", 25.0, 0.7),
+    ("waist", 20.0, 1.3),
+])
+def test_full_env_bias_on_other_joints_is_estimated_and_isolated(joint: str, bias: float,
+                                                                 onset: float) -> None:
+    # The acceptance holds for a constant bias on any single joint, any sign and onset:
+    # the friction fit frozen at detection leaves the fault torque in the residual.
+    r = run_env("aftc", bias_card(joint, bias, onset, onset + 0.9))
     check_bias_isolation(r, joint, onset)
     check_bias_estimate(r, joint, bias, onset)
 
