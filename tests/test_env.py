@@ -131,6 +131,65 @@ def test_same_seed_same_bits() -> None:
     assert not np.array_equal(a[: c.size], c[: a.size])
 
 
+def _frozen(x: object) -> object:
+    """A deep copy of obs/info values (arrays copied), to compare later."""
+    if isinstance(x, np.ndarray):
+        return x.copy()
+    if isinstance(x, dict):
+        return {k: _frozen(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return type(x)(_frozen(v) for v in x)
+    return x
+
+
+def _same(a: object, b: object) -> bool:
+    if isinstance(a, np.ndarray):
+        return isinstance(b, np.ndarray) and np.array_equal(a, b, equal_nan=True)
+    if isinstance(a, dict):
+        return isinstance(b, dict) and a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, list | tuple):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
+    return a == b or (a != a and b != b)
+
+
+@pytest.mark.parametrize("scenario", ["nominal", "paper"])
+def test_returned_obs_and_info_are_not_reused_buffers(scenario: str) -> None:
+    """What a step returns stays as it was after later steps (stance switches included)."""
+    env = gym.make("ExoFault-v0", scenario=scenario, duration=0.8)
+    obs, info = env.reset(seed=3)
+    kept = [(obs, info, _frozen(obs), _frozen(info))]
+    done = False
+    while not done:
+        obs, _, te, tr, info = env.step(ctc_action(env, obs))
+        kept.append((obs, info, _frozen(obs), _frozen(info)))
+        done = te or tr
+    assert any(i["stance_switched"] for _, i, _, _ in kept)
+    for obs, info, obs0, info0 in kept:
+        assert _same(obs, obs0) and _same(info, info0)
+
+
+@pytest.mark.parametrize("stance", ["right", "left"])
+def test_bound_zmp_readers_equal_the_reference_formulas_bit_for_bit(stance: str) -> None:
+    """physics.zmp() gives exactly zmp_multibody and zmp_cop of the current data."""
+    from exo_gym.env import zmp
+
+    env = gym.make("ExoFault-v0", scenario="paper").unwrapped
+    obs, _ = env.reset(seed=1)
+    ph = env.physics
+    rng = np.random.default_rng(5)
+    checked = 0
+    for _ in range(700):
+        obs, *_ = env.step(ctc_action(env, obs) + rng.normal(0, 5, 7))
+        if ph.stance != stance:
+            continue
+        mb, cop = ph.zmp()
+        ref_mb, ref_cop = zmp.zmp_multibody(ph.chain, ph.data), zmp.zmp_cop(ph.chain, ph.data)[0]
+        assert np.float64(mb).tobytes() == np.float64(ref_mb).tobytes()
+        assert np.float64(cop).tobytes() == np.float64(ref_cop).tobytes()
+        checked += 1
+    assert checked > 50
+
+
 def test_ctc_tracks_reference_without_fall() -> None:
     env = gym.make("ExoFault-v0", duration=10.0, **QUIET)
     out = run_ctc(env)

@@ -83,6 +83,18 @@ def test_periodic_and_many_equals_one(ref):
     np.testing.assert_allclose(np.stack([q, dq, ddq], axis=1), a, atol=1e-10)
 
 
+def test_stacked_evaluation_is_the_three_curves_in_fresh_arrays(ref):
+    """evaluate_stacked is (q, dq, ddq) of evaluate, bit for bit, and never a reused buffer."""
+    ts = np.random.default_rng(2).uniform(0, 3 * T, 20)
+    first = [ref.evaluate_stacked(t) for t in ts]
+    for t, v in zip(ts, first, strict=True):
+        assert np.array_equal(v, np.concatenate(ref.evaluate(t)))
+    # Later calls leave earlier results alone.
+    again = [ref.evaluate_stacked(t) for t in ts[::-1]][::-1]
+    assert all(np.array_equal(a, b) for a, b in zip(first, again, strict=True))
+    assert len({id(v) for v in first}) == len(first)
+
+
 def test_derivatives_match_finite_differences(ref):
     # Includes the stance switches (phase 0, 0.5) and the window ramps.
     phases = np.concatenate([[0.0, 0.5, 0.6, 0.85, 1.0, 0.1, 0.35], np.linspace(0.01, 0.99, 40)])

@@ -14,6 +14,7 @@ The environment only steps and reports: the physics lives in
 
 from __future__ import annotations
 
+import math
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -48,6 +49,13 @@ def _structure() -> dict[str, slice]:
 
 OBSERVATION_STRUCTURE: dict[str, slice] = _structure()
 OBS_SIZE: int = sum(n for _, n in OBS_LAYOUT)
+
+_S = OBSERVATION_STRUCTURE
+_OBS_Q, _OBS_DQ, _OBS_Q_REF, _OBS_DQ_REF = _S["q"], _S["dq"], _S["q_ref"], _S["dq_ref"]
+# q_ref, dq_ref, ddq_ref are adjacent, in the order GaitReference.evaluate_stacked gives.
+_OBS_REF = slice(_S["q_ref"].start, _S["ddq_ref"].stop)
+assert _OBS_REF.stop - _OBS_REF.start == 3 * N_JOINTS
+_OBS_SIN, _OBS_COS, _OBS_STANCE = _S["phase"].start, _S["phase"].start + 1, _S["stance"].start
 
 
 class ExoFaultEnv(gym.Env):
@@ -111,6 +119,11 @@ class ExoFaultEnv(gym.Env):
         self._intent: HumanIntent | None = None
         self._fell = False
         self._last_zmp: dict[str, Any] = dict(self._NO_ZMP)
+        self._neg_lim = -self.torque_limits
+        self._reward_keys = {k: f"reward_{k}" for k in self.rewards.names}
+        self._zero_rewards = {f"reward_{k}": 0.0 for k in self.rewards.names}
+        self._obs_t = math.nan
+        self._obs_phase = 0.0
 
     # ------------------------------------------------------------ construction
     def _plant_models(self, perturbation: Any) -> tuple[dict[str, mujoco.MjModel],
@@ -218,28 +231,32 @@ class ExoFaultEnv(gym.Env):
         a = np.asarray(action, dtype=np.float64).reshape(-1)
         if a.shape != (N_JOINTS,):
             raise ValueError(f"action must have shape (7,) (torques in N m), got {a.shape}")
-        if not np.isfinite(a).all():
+        # One dot product screens for NaN/inf; only an overflow of it needs the full test.
+        if not math.isfinite(np.dot(a, a)) and not np.isfinite(a).all():
             bad = [JOINT_NAMES[i] for i in np.flatnonzero(~np.isfinite(a))]
             raise ValueError(f"action is not finite for joint(s) {bad}: {a}")
         lim = self.torque_limits
-        tau_cmd = np.clip(a, -lim, lim)
+        # np.clip for finite input, without its dispatch overhead.
+        tau_cmd = np.minimum(np.maximum(a, self._neg_lim), lim)
         saturated = tau_cmd != a
-        t = self.time
+        dt = self.dt
+        t = self._k * dt
         ph = self.physics
+        engine = self.fault_engine
         q, dq = ph.q(), ph.dq()
-        tau_del = self.fault_engine.actuator(t, tau_cmd, q, dq)
-        extra = self.fault_engine.disturbance(t)
+        tau_del = engine.actuator(t, tau_cmd, q, dq)
+        extra = engine.disturbance(t)
         if self.config.interaction:
-            assert self._intent is not None
-            if self._intent.exact:  # the wearer intends the reference: reuse this step's
+            intent = self._intent
+            assert intent is not None
+            if intent.exact:  # the wearer intends the reference: reuse this step's
                 q_h, dq_h = self._ref_now[0], self._ref_now[1]
             else:
-                q_h, dq_h, _ = self._intent.evaluate(t)
-            extra = extra + self.cuffs.compute(q, dq, q_h, dq_h)
+                q_h, dq_h, _ = intent.evaluate(t)
+            extra += self.cuffs.compute(q, dq, q_h, dq_h)
         ok = ph.step(tau_del, extra)
         self._k += 1
-        t_new = self.time
-        switched = False
+        t_new = self._k * dt
         if not ok:
             info = self._info(tau_cmd, tau_del, saturated, switched=False, diverged=True,
                               reward_terms={})
@@ -249,12 +266,12 @@ class ExoFaultEnv(gym.Env):
         self._last_zmp = self._zmp_info(zmp_mb, zmp_cop, t)
         switched = self._update_stance(t_new)
         q_true = ph.q()
-        q_meas = self.fault_engine.sensor(t_new, q_true)
+        q_meas = engine.sensor(t_new, q_true)
         self._write_obs(q_meas, t_new)
         margin = self._last_zmp["zmp_margin"]
         self._update_fall(margin)
-        terms = self.rewards.compute(q_true - self._obs[OBSERVATION_STRUCTURE["q_ref"]],
-                                     margin, tau_cmd, self.cuffs.force_n)
+        terms = self.rewards.compute(q_true - self._obs[_OBS_Q_REF], margin, tau_cmd,
+                                     self.cuffs.force_n)
         reward = float(sum(terms.values()))
         terminated = bool(self._fell and self.config.terminate_on_fall)
         truncated = bool(self._k >= self.n_steps and not terminated)
@@ -264,24 +281,27 @@ class ExoFaultEnv(gym.Env):
 
     # ------------------------------------------------------------ helpers
     def _write_obs(self, q_meas: np.ndarray, t: float) -> None:
-        o, s = self._obs, OBSERVATION_STRUCTURE
-        q_ref, dq_ref, ddq_ref = self._ref_now = self.reference.evaluate(t)
-        o[s["q"]] = q_meas
-        o[s["dq"]] = (q_meas - self._q_meas_prev) / self.dt
+        o, ref = self._obs, self.reference
+        v = ref.evaluate_stacked(t)
+        self._ref_now = (v[:N_JOINTS], v[N_JOINTS:2 * N_JOINTS], v[2 * N_JOINTS:])
+        o[_OBS_Q] = q_meas
+        dq = o[_OBS_DQ]
+        np.subtract(q_meas, self._q_meas_prev, out=dq)
+        dq /= self.dt
         self._q_meas_prev = q_meas
-        o[s["q_ref"]] = q_ref
-        o[s["dq_ref"]] = dq_ref
-        o[s["ddq_ref"]] = ddq_ref
-        phase = self.reference.phase(t)
-        o[s["phase"]] = (np.sin(2 * np.pi * phase), np.cos(2 * np.pi * phase))
-        o[s["stance"]] = 1.0 if self.physics.stance == "right" else 0.0
+        o[_OBS_REF] = v
+        phase = ref.phase(t)
+        self._obs_t, self._obs_phase = t, phase
+        o[_OBS_SIN] = math.sin(2 * math.pi * phase)
+        o[_OBS_COS] = math.cos(2 * math.pi * phase)
+        o[_OBS_STANCE] = 1.0 if self.physics.stance == "right" else 0.0
 
     def _zmp_info(self, zmp_mb: float, zmp_cop: float, t: float) -> dict[str, Any]:
         double = self.reference.double_support(t)
         support = self.physics.support(double)
         # No ZMP exists when the ground would have to pull (vertical reaction <= 0):
         # the foot lifts off, which is a loss of balance like a ZMP outside the support.
-        margin = support_margin(zmp_mb, support) if np.isfinite(zmp_mb) else -np.inf
+        margin = support_margin(zmp_mb, support) if math.isfinite(zmp_mb) else -math.inf
         return {"zmp": zmp_mb, "zmp_cop": zmp_cop, "support": support,
                 "zmp_margin": margin, "double_support": double}
 
@@ -292,16 +312,19 @@ class ExoFaultEnv(gym.Env):
     def _info(self, tau_cmd: np.ndarray, tau_del: np.ndarray, saturated: np.ndarray, *,
               switched: bool, diverged: bool, reward_terms: dict[str, float]) -> dict[str, Any]:
         ph = self.physics
-        s = OBSERVATION_STRUCTURE
+        o = self._obs
+        t = self._k * self.dt
+        # The phase of the observation just written, unless the step ended before it.
+        phase = self._obs_phase if t == self._obs_t else self.reference.phase(t)
         info: dict[str, Any] = {
-            "time": self.time,
-            "phase": self.reference.phase(self.time),
+            "time": t,
+            "phase": phase,
             "q_true": ph.q(),
             "dq_true": ph.dq(),
-            "q_ref": self._obs[s["q_ref"]].copy(),
-            "dq_ref": self._obs[s["dq_ref"]].copy(),
+            "q_ref": o[_OBS_Q_REF].copy(),
+            "dq_ref": o[_OBS_DQ_REF].copy(),
             "torque_command": tau_cmd.copy(),
-            "torque_delivered": np.asarray(tau_del, dtype=float).copy(),
+            "torque_delivered": np.array(tau_del, dtype=float),
             "saturated": saturated,
             "com": ph.com(),
             "cuff_force_n": self.cuffs.force_n.copy(),
@@ -314,11 +337,12 @@ class ExoFaultEnv(gym.Env):
             "fault": self.fault_engine.info(),
         }
         info.update(self._last_zmp)
-        for k, v in reward_terms.items():
-            info[f"reward_{k}"] = v
-        if not reward_terms:
-            for k in self.rewards.names:
-                info[f"reward_{k}"] = 0.0
+        if reward_terms:
+            keys = self._reward_keys
+            for k, v in reward_terms.items():
+                info[keys[k] if k in keys else f"reward_{k}"] = v
+        else:
+            info.update(self._zero_rewards)
         return info
 
     # ------------------------------------------------------------ rendering

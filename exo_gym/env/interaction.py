@@ -82,18 +82,21 @@ class CuffModel:
         K, B = self.K, self.B
         tau = self.torque
         tau[:] = 0.0
-        for leg, (ih, ik) in enumerate(self._legs):
-            e = self._leg(q[ih], q[ik], dq[ih], dq[ik])
-            h = self._leg(q_h[ih], q_h[ik], dq_h[ih], dq_h[ik])
+        # Python floats: four legs' worth of scalar trigonometry is cheaper than numpy.
+        qe, dqe, qh, dqh = q.tolist(), dq.tolist(), q_h.tolist(), dq_h.tolist()
+        f = self.force_xz
+        leg = self._leg
+        for row, (ih, ik) in zip((0, 2), self._legs, strict=True):
+            e = leg(qe[ih], qe[ik], dqe[ih], dqe[ik])
+            h = leg(qh[ih], qh[ik], dqh[ih], dqh[ik])
             ftx = K * (h[0] - e[0]) + B * (h[2] - e[2])
             ftz = K * (h[1] - e[1]) + B * (h[3] - e[3])
             fsx = K * (h[4] - e[4]) + B * (h[6] - e[6])
             fsz = K * (h[5] - e[5]) + B * (h[7] - e[7])
             tau[ih] = e[8] * ftx + e[9] * ftz + e[10] * fsx + e[11] * fsz
             tau[ik] = e[12] * fsx + e[13] * fsz
-            self.force_xz[2 * leg] = (ftx, ftz)
-            self.force_xz[2 * leg + 1] = (fsx, fsz)
-        self.force_n[:] = np.hypot(self.force_xz[:, 0], self.force_xz[:, 1])
+            f[row, 0], f[row, 1], f[row + 1, 0], f[row + 1, 1] = ftx, ftz, fsx, fsz
+        np.hypot(f[:, 0], f[:, 1], out=self.force_n)
         return tau
 
     def reset(self) -> None:

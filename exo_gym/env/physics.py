@@ -137,7 +137,7 @@ class PinnedPhysics:
         i, j, k = self._warn_bad
         if w[i] or w[j] or w[k]:
             return False
-        return bool(np.abs(b.qvel).max() < 1e3)
+        return bool(np.maximum.reduce(np.abs(b.qvel)) < 1e3)
 
     def switch_stance(self) -> None:
         """Pass stance to the other foot, pinned flat where its ankle is."""

@@ -68,5 +68,5 @@ class RewardTerms:
             "zmp": wz * min(1.0, max(-1.0, margin_m / ZMP_SCALE_M)),
             "effort": -we * float(np.dot(u, u)) / u.size,
             "interaction": -wi * min(
-                float(cuff_force_n.sum()) / (cuff_force_n.size * FORCE_SCALE_N), 1.0),
+                float(np.add.reduce(cuff_force_n)) / (cuff_force_n.size * FORCE_SCALE_N), 1.0),
         }

@@ -211,17 +211,21 @@ class FaultEngine:
         """
         a_act = np.zeros(N_JOINTS, dtype=bool)
         a_sen = np.zeros(N_JOINTS, dtype=bool)
-        types: list[list[str]] = [[] for _ in range(N_JOINTS)]
-        for stages, flags in ((self._act, a_act), (self._sen, a_sen)):
-            for s in stages:
-                if s.last_active:
-                    flags[s.idx] = True
-                    for i in s.idx:
-                        if s.label not in types[i]:
-                            types[i].append(s.label)
+        if self._act or self._sen:
+            types: list[list[str]] = [[] for _ in range(N_JOINTS)]
+            for stages, flags in ((self._act, a_act), (self._sen, a_sen)):
+                for s in stages:
+                    if s.last_active:
+                        flags[s.idx] = True
+                        for i in s.idx:
+                            if s.label not in types[i]:
+                                types[i].append(s.label)
+            names = ["+".join(x) for x in types]
+        else:  # a scenario without faults: nothing is ever active
+            names = [""] * N_JOINTS
         return {
             "active": a_act | a_sen,
-            "type": ["+".join(x) for x in types],
+            "type": names,
             "torque_added": self._delivered - self._cmd,
             "sensor_error": self._q_meas - self._q_true,
             "torque_noise": self._noise.copy(),

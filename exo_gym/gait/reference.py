@@ -101,8 +101,7 @@ class GaitReference:
         q, d1, d2 = joint_curves(RightLeg(self.design.pattern), self.waist.as_array(), phi)
         self._table = HermiteTable(q, d1, d2)
         # Time units baked in: the derivative rows divided by T and T^2.
-        self._table.rows[:, N_JOINTS:2 * N_JOINTS] /= T
-        self._table.rows[:, 2 * N_JOINTS:] /= T * T
+        self._table.rescale(T, T * T)
         self._pelvis = normative_parts(self.harmonics)["pelvis"]
 
     # -- phase and stance -------------------------------------------------------------
@@ -135,6 +134,10 @@ class GaitReference:
         """
         v = self._table.evaluate(float(t) / self.stride_time_s)
         return v[:N_JOINTS], v[N_JOINTS:2 * N_JOINTS], v[2 * N_JOINTS:]
+
+    def evaluate_stacked(self, t: float) -> np.ndarray:
+        """:meth:`evaluate` as one new array ``(q_d, dq_d, ddq_d)``, shape (21,)."""
+        return self._table.evaluate(float(t) / self.stride_time_s)
 
     def evaluate_many(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Reference at many instants.

@@ -39,18 +39,44 @@ class HermiteTable:
         ddc[..., :4] = c[..., 2:] * (k[1:] * k[:-1]) / h**2
         self.n, self.m = n, m
         self.rows = np.concatenate([c, dc, ddc], axis=1)  # (n, 3 m, 6)
+        self._bind()
+
+    def _bind(self) -> None:
+        # Coefficient-major copy of the rows, (n, 6, 3 m): each Horner operand is one
+        # contiguous row, read without a strided column view.
+        self._cols = np.ascontiguousarray(self.rows.transpose(0, 2, 1))
+
+    def rescale(self, first: float, second: float) -> None:
+        """Divide the first- and second-derivative rows by ``first`` and ``second``.
+
+        Turns phase derivatives into time derivatives (``first = T``, ``second = T^2``
+        for a period of ``T`` seconds).
+        """
+        m = self.m
+        self.rows[:, m:2 * m] /= first
+        self.rows[:, 2 * m:] /= second
+        self._bind()
 
     def evaluate(self, phase: float) -> np.ndarray:
-        """Values, d1, d2 stacked, shape (3 m,), at one phase (any real)."""
+        """Values, d1, d2 stacked, shape (3 m,), at one phase (any real); a new array."""
         x = (phase % 1.0) * self.n
         i = int(x)
         if i >= self.n:  # phase rounding just below 1
             i = self.n - 1
         u = x - i
-        r = self.rows[i]
-        # Horner on the six coefficient columns: fewer temporaries than a power vector.
-        return ((((r[:, 5] * u + r[:, 4]) * u + r[:, 3]) * u + r[:, 2]) * u + r[:, 1]) * u \
-            + r[:, 0]
+        c = self._cols[i]
+        # Horner on the six coefficient rows, in place on one new array.
+        out = c[5] * u
+        out += c[4]
+        out *= u
+        out += c[3]
+        out *= u
+        out += c[2]
+        out *= u
+        out += c[1]
+        out *= u
+        out += c[0]
+        return out
 
     def evaluate_many(self, phase: np.ndarray) -> np.ndarray:
         """Values, d1, d2 stacked, shape (N, 3 m), at many phases."""
