@@ -1,6 +1,8 @@
 """exo_gym: fault-tolerant control benchmark for a 7-DOF sagittal lower-limb exoskeleton.
 
-Importing the package registers the Gymnasium environments (``ExoFault-v0``).
+Importing the package registers the Gymnasium environments: ``ExoFault-v0`` (pinned
+stance foot; ``ground="contact"`` gives the contact model) and ``ExoFaultContact-v0``
+(floating base, feet in contact with a floor).
 """
 
 from __future__ import annotations
@@ -15,7 +17,10 @@ def _register() -> None:
     import gymnasium as gym
 
     if "ExoFault-v0" not in gym.registry:
-        gym.register(id="ExoFault-v0", entry_point="exo_gym.env.exo_env:ExoFaultEnv")
+        gym.register(id="ExoFault-v0", entry_point="exo_gym.env.contact_env:make_exo_env")
+    if "ExoFaultContact-v0" not in gym.registry:
+        gym.register(id="ExoFaultContact-v0",
+                     entry_point="exo_gym.env.contact_env:ExoFaultContactEnv")
 
 
 _register()

@@ -14,7 +14,8 @@ from typing import Any
 
 from exo_gym.model.anthropometry import Subject
 
-GROUNDS = ("pinned",)
+GROUNDS = ("pinned", "contact")
+BALANCE = ("none", "simbicon")
 RENDER_MODES = (None, "rgb_array")
 
 
@@ -27,7 +28,9 @@ class EnvConfig:
     scenario : str or path or Scenario
         Scenario card name (``envs/scenarios``), path to a YAML card, or object.
     ground : str
-        ``"pinned"``: the stance foot is the fixed root of the chain.
+        ``"pinned"``: the stance foot is the fixed root of the chain (``ExoFault-v0``);
+        ``"contact"``: floating base, box feet in frictional contact with a floor
+        (``ExoFaultContact-v0``).
     subject : Subject
         Wearer's mass (kg) and height (m); a mapping ``{mass_kg, height_m}`` is accepted.
     stride_time : float
@@ -63,6 +66,28 @@ class EnvConfig:
         Actuator limits (N m) overriding the defaults of :mod:`exo_gym.joints`.
     render_width, render_height : int
         Image size (px) for ``rgb_array``.
+    foot_friction : float
+        Contact ground only: sole-floor Coulomb friction coefficient, in (0, 3].
+    fall_height_fraction : float
+        Contact ground only: a fall when the hip height drops below this fraction of the
+        standing hip height, in [0.3, 0.95].
+    fall_trunk_pitch_deg : float
+        Contact ground only: a fall when the trunk pitches past this angle (deg) from
+        upright, in [10, 90].
+    balance : str
+        Contact ground only: ``"none"`` (the reference as designed) or ``"simbicon"``
+        (the reference adapts online, :mod:`exo_gym.gait.balance`).
+    simbicon_cd : float
+        Swing-hip placement gain (rad/m) on the CoM position error, in [0, 5].
+    simbicon_cv : float
+        Swing-hip placement gain (rad s/m) on the CoM velocity error, in [0, 5].
+    simbicon_torso_gain : float
+        Stance-hip correction (rad/rad) per trunk pitch error, in [0, 2].
+    harness_stiffness_n_m : float
+        Contact ground only: body-weight-support harness stiffness (N/m), in [0, 1e5];
+        0 is off.
+    harness_damping_n_s_m : float
+        Harness damping (N s/m), in [0, 1e4].
     """
 
     scenario: Any = "nominal"
@@ -88,6 +113,15 @@ class EnvConfig:
     torque_limits: tuple[float, ...] | None = None
     render_width: int = 480
     render_height: int = 360
+    foot_friction: float = 0.9
+    fall_height_fraction: float = 0.75
+    fall_trunk_pitch_deg: float = 45.0
+    balance: str = "none"
+    simbicon_cd: float = 0.5
+    simbicon_cv: float = 0.3
+    simbicon_torso_gain: float = 1.0
+    harness_stiffness_n_m: float = 0.0
+    harness_damping_n_s_m: float = 0.0
 
     @property
     def dt(self) -> float:
@@ -114,6 +148,14 @@ _RANGES: dict[str, tuple[float, float, bool]] = {
     "w_zmp": (0.0, 1e3, False),
     "w_effort": (0.0, 1e3, False),
     "w_interaction": (0.0, 1e3, False),
+    "foot_friction": (0.0, 3.0, True),
+    "fall_height_fraction": (0.3, 0.95, False),
+    "fall_trunk_pitch_deg": (10.0, 90.0, False),
+    "simbicon_cd": (0.0, 5.0, False),
+    "simbicon_cv": (0.0, 5.0, False),
+    "simbicon_torso_gain": (0.0, 2.0, False),
+    "harness_stiffness_n_m": (0.0, 1e5, False),
+    "harness_damping_n_s_m": (0.0, 1e4, False),
 }
 
 
@@ -173,6 +215,10 @@ def make_config(**kwargs: Any) -> EnvConfig:
         elif k == "ground":
             if v not in GROUNDS:
                 raise ValueError(f"ground must be one of {GROUNDS}, got {v!r}")
+            out[k] = v
+        elif k == "balance":
+            if v not in BALANCE:
+                raise ValueError(f"balance must be one of {BALANCE}, got {v!r}")
             out[k] = v
         elif k == "render_mode":
             if v not in RENDER_MODES:
