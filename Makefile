@@ -8,7 +8,7 @@ QUICK_OUT ?= scratch/quick
 POLICIES := --policy ctc --policy smc --policy smc_oracle --policy pftc --policy aftc \
 	$(foreach a,$(sort $(wildcard baselines/agents/*/model.zip)),--policy sb3:$(a))
 
-.PHONY: run test test-slow lint leaderboard perf wheel-check clean
+.PHONY: run test test-slow lint leaderboard leaderboard-contact perf wheel-check clean
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -32,6 +32,12 @@ lint: $(STAMP)
 
 leaderboard: $(STAMP)
 	MUJOCO_GL=egl $(VENV)/bin/exo-gym leaderboard --suite paper --seeds 5 $(POLICIES) --out results
+
+# The contact ground: model-based controllers only (the RL agents were trained on ExoFault-v0).
+leaderboard-contact: $(STAMP)
+	MUJOCO_GL=egl $(VENV)/bin/exo-gym leaderboard --suite contact --env-id ExoFaultContact-v0 \
+	  --duration 20 --seeds 5 --policy ctc --policy smc --policy smc_oracle --policy pftc \
+	  --policy aftc --out results/contact
 
 perf: $(STAMP)
 	MUJOCO_GL=egl $(VENV)/bin/exo-gym perf --out results --repeats 3 --episodes 16 --episode-s 4
