@@ -22,11 +22,15 @@ Choices (named parameters):
   by the other joints' torques, and M^ z^ amplifies the stance joints' acceleration
   error. With V = e^T M^-1 e / 2 for the torque error e, the sign injection of the
   torque form decreases V whatever the coupling.
-* ``observer_injection = "momentum"``: with the torque input, the output injections act
-  on the position error weighted by M^ and are mapped back through M^-1, so that each
-  joint's torque estimate is driven by its own error (observer module, "Coupled
-  input"); per-joint gains L_tau (M^-1)_ii (``"diagonal"``) cross-talk through the
-  coupled M^-1 into slow errors of 1-2 N m on a plant without unknown torque.
+* ``observer_injection = "diagonal"``: with the torque input, per-joint output
+  injection gains L_tau (M^-1)_ii. Their cross-talk through the coupled M^-1 leaves
+  slow errors of 1-2 N m on a plant without unknown torque, but the cancelled estimate
+  stays quiet under torque noise. ``"momentum"`` (option) weights the position error by
+  M^ and maps the injections back through M^-1 (observer module, "Coupled input"), so
+  each joint's torque estimate is driven by its own error: better decoupling of the
+  estimates, but the torque noise passes into the cancelled estimate (paper scenario,
+  5 seeds: AFTC post-fault RMSE 2.16 mrad against the PFTC's 1.96) and the calibrated
+  noisy thresholds rise to 35-61 N m.
 * ``friction_id = True``: z^ also carries what the nominal model lacks before any fault,
   chiefly joint friction (about 2 N m on a swinging knee). A per-joint fit of
   c sign(dq) + v dq to the fault-free z^ (:mod:`exo_gym.controllers.friction`), fed
@@ -112,15 +116,17 @@ class AFTCParams(PFTCParams):
             "torque, x2^' = f + inj2 + M^-1 z^, z^' = 1.1 L_tau sign(w) (the coupling "
             "of the pinned model handled by M^-1); 'acceleration' the paper's literal "
             "form, z^ an acceleration with L = L_tau / M^_ii, fault torque M^ z^"))
-    observer_injection: str = field(default="momentum", metadata=spec(
+    observer_injection: str = field(default="diagonal", metadata=spec(
         unit="-", choices=("momentum", "diagonal"),
         doc="with observer_input='torque': where the output injections act. "
+            "'diagonal' per-joint gains of L_tau (M^-1)_ii: their cross-talk through "
+            "the coupled M^-1 leaves slow 1-2 N m errors on ExoFault-v0 with a zero true "
+            "unknown torque, but the cancelled estimate stays quiet under torque noise. "
             "'momentum' weights the position error by M^ and maps the injections back "
             "through M^-1 (observer module, 'Coupled input'): each joint's torque "
-            "estimate sees its own error only, with gains of L_tau; 'diagonal' the "
-            "per-joint gains of L_tau (M^-1)_ii, whose cross-talk through the coupled "
-            "M^-1 left slow 1-2 N m errors on ExoFault-v0 with a zero true unknown "
-            "torque (frictionless, cuff-free plant)"))
+            "estimate sees its own error only (better decoupling), but torque noise "
+            "passes into the cancelled estimate (paper scenario: post-fault RMSE above "
+            "the PFTC's) and the noisy-condition thresholds are several times larger"))
     observer_discretisation: str = field(default="taylor", metadata=spec(
         unit="-", choices=DISCRETISATIONS,
         doc="observer integration scheme (observer module)"))
