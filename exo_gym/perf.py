@@ -224,17 +224,28 @@ def to_markdown(res: dict[str, Any], command: str) -> str:
         "## What limits the missed targets",
         "",
         f"* env.step costs {1e6 / res['env_nominal_per_s']:.0f} us against "
-        f"{1e6 / raw_ctrl:.0f} us of physics: the rest is Python per step (reference "
-        "evaluation, multi-body ZMP and reaction wrench, cuff forces, fault engine, "
-        "observation, reward and the `info` dict of ground truth the contract asks for). "
-        "Reaching 70 % would leave about a third of the physics time for all of it, which "
-        "plain Python cannot do; it needs the step loop in compiled code or batched envs.",
+        f"{1e6 / raw_ctrl:.0f} us of physics. A py-spy profile of it (nominal, zero "
+        "torque) puts about a sixth in `mj_step` and `mj_rnePostConstraint` (needed for "
+        "`cacc`/`cfrc_int`: no cheaper call gives them), and the rest in Python spread "
+        "over many small parts, none above ~13 %: the multi-body ZMP (about 17 numpy "
+        "operations on 8-body arrays, each ~0.5 us of call overhead), the `info` dict of "
+        "ground truth the contract asks for (with the fault engine's part), the "
+        "observation and the reference (one Hermite evaluation), the cuff forces, the "
+        "reward terms, the fault engine's actuator and sensor channels. Every part already "
+        "reads MuJoCo through views bound once, reuses its buffers and keeps the bits of the "
+        "plain formulas; what is left is Python's per-call cost. Reaching 70 % would leave "
+        "about 4 us for all of it: that needs the step loop in compiled code or batched "
+        "envs, not more trimming.",
         "* Closed loop adds each controller's own step (one `nominal.dynamics` call plus "
-        "its law; the AFTC also runs the observer and FDI).",
-        "* A sweep starts its worker processes (forkserver; each imports Gymnasium and "
-        "MuJoCo and builds its envs) and the two cores are shared with everything else "
-        "on the machine: short sweeps pay the start-up more than the second core gains; "
-        "the gain grows with the number and length of episodes.",
+        "its law; the AFTC also runs the observer and FDI): the controller, not the env, "
+        "is most of the AFTC loop's time.",
+        "* A sweep with 2 workers starts a forkserver (which imports the env and "
+        "controllers once for all workers) and its workers; each worker receives the gait "
+        "designs the driver has already computed (about 1 s each otherwise) and builds its "
+        "envs. The 1-worker sweep runs in the warm driver process. The start-up is paid "
+        "once per driver and the two cores are shared with everything else on the "
+        "machine, so short sweeps measured once are noisy and below the target; the gain "
+        "grows with the number and length of episodes.",
         "",
     ]
     return "\n".join(lines)

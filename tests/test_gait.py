@@ -438,3 +438,17 @@ def test_intent_rejects_bad_parameters(ref):
         HumanIntent(ref, 42)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="t must"):
         HumanIntent(ref, rng, 0.02).evaluate(-1.0)
+
+
+def test_seeded_designs_are_used_without_recomputation(body):
+    """A design handed over with seed_designs is what design_gait returns (workers skip it)."""
+    from exo_gym.gait import design as design_mod
+
+    d = design_gait(body, T, 6)
+    entries = design_mod.cached_designs()
+    key = next(k for k, v in entries if v is d)
+    design_mod._CACHE.pop(key)
+    design_mod.seed_designs([(key, d)])
+    assert design_gait(body, T, 6) is d
+    with pytest.raises(ValueError, match="Design"):
+        design_mod.seed_designs([(key, "not a design")])

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import multiprocessing as mp
+import sys
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,6 +27,10 @@ from exo_gym.benchmark.spec import EpisodeKey, PolicySpec, code_version, stable_
 from exo_gym.benchmark.store import ResultStore, load_results
 
 EXECUTORS = ("local", "ray")
+
+WORKER_PRELOAD: tuple[str, ...] = ("exo_gym.benchmark.episode", "exo_gym.env.exo_env",
+                                   "exo_gym.controllers")
+"""Modules the forkserver imports once, so that every local worker starts with them."""
 
 
 @dataclass(frozen=True)
@@ -147,6 +152,20 @@ def _run_safely(task: Task) -> Outcome:
         return task, exc
 
 
+def _driver_designs() -> list[Any]:
+    """Gait designs the driver has already computed (none if it never built an env)."""
+    design = sys.modules.get("exo_gym.gait.design")
+    return design.cached_designs() if design is not None else []
+
+
+def _init_worker(designs: list[Any]) -> None:
+    """Start a local worker with the driver's gait designs (each costs ~1 s to compute)."""
+    if designs:
+        from exo_gym.gait.design import seed_designs
+
+        seed_designs(designs)
+
+
 def _iter_results(tasks: list[Task], executor: Any, workers: int,
                   address: str | None) -> Iterable[Outcome]:
     """Yield (task, result or the exception it raised) as episodes finish."""
@@ -163,8 +182,10 @@ def _iter_results(tasks: list[Task], executor: Any, workers: int,
         return
     if executor == "local":
         ctx = mp.get_context("forkserver")
-        ctx.set_forkserver_preload(["exo_gym.benchmark.episode"])
-        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        ctx.set_forkserver_preload(list(WORKER_PRELOAD))
+        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
+                                    initializer=_init_worker,
+                                    initargs=(_driver_designs(),)) as pool:
             yield from _iter_results(tasks, pool, workers, address)
         return
     import ray

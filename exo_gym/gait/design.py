@@ -22,7 +22,7 @@
 
 from __future__ import annotations
 
-import functools
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -210,9 +210,40 @@ class _Designer:
         return Design(self.pattern(cx, cz), omega, err, it, self.p_start)
 
 
-@functools.lru_cache(maxsize=16)
+_CACHE: OrderedDict[tuple, Design] = OrderedDict()
+_CACHE_SIZE = 16
+
+
 def _design_cached(key: tuple, stride: float, harmonics: int) -> Design:
-    return _Designer(_body_from_key(key), stride, harmonics).run()
+    k = (key, stride, harmonics)
+    design = _CACHE.get(k)
+    if design is None:
+        design = _Designer(_body_from_key(key), stride, harmonics).run()
+        _CACHE[k] = design
+        if len(_CACHE) > _CACHE_SIZE:
+            _CACHE.popitem(last=False)
+    else:
+        _CACHE.move_to_end(k)
+    return design
+
+
+def cached_designs() -> list[tuple[tuple, Design]]:
+    """The designs this process has computed, as ``(key, design)`` pairs (picklable).
+
+    With :func:`seed_designs` a parent hands them to worker processes, which then skip
+    the ZMP iterations (about a second per body and stride time).
+    """
+    return list(_CACHE.items())
+
+
+def seed_designs(entries: list[tuple[tuple, Design]]) -> None:
+    """Add designs from :func:`cached_designs` of another process to this one's cache."""
+    for k, design in entries:
+        if not isinstance(design, Design):
+            raise ValueError(f"entries must hold Design objects, got {type(design).__name__}")
+        _CACHE[k] = design
+        if len(_CACHE) > _CACHE_SIZE:
+            _CACHE.popitem(last=False)
 
 
 def design_gait(body: BodyModel, stride_time_s: float, harmonics: int) -> Design:
@@ -234,5 +265,5 @@ def design_gait(body: BodyModel, stride_time_s: float, harmonics: int) -> Design
     return _design_cached(body_key(body), float(stride_time_s), int(harmonics))
 
 
-__all__ = ["DOUBLE", "STEP_RATIO", "Design", "body_key", "design_gait", "fourier_coefficients",
-           "zmp_reference"]
+__all__ = ["DOUBLE", "STEP_RATIO", "Design", "body_key", "cached_designs", "design_gait",
+           "fourier_coefficients", "seed_designs", "zmp_reference"]
