@@ -25,7 +25,8 @@ Choices (named parameters):
 * ``observer_injection = "diagonal"``: with the torque input, per-joint output
   injection gains L_tau (M^-1)_ii. Their cross-talk through the coupled M^-1 leaves
   slow errors of 1-2 N m on a plant without unknown torque, but the cancelled estimate
-  stays quiet under torque noise. ``"momentum"`` (option) weights the position error by
+  stays quiet under torque noise (paper scenario, 5 seeds: AFTC post-fault RMSE
+  1.36 mrad against the PFTC's 1.96). ``"momentum"`` (option) weights the position error by
   M^ and maps the injections back through M^-1 (observer module, "Coupled input"), so
   each joint's torque estimate is driven by its own error: better decoupling of the
   estimates, but the torque noise passes into the cancelled estimate (paper scenario,
