@@ -103,6 +103,13 @@ def test_bad_kwargs_are_named(kwargs: dict, match: str) -> None:
             "ExoFault-v0", **kwargs)
 
 
+def test_pinned_class_refuses_the_contact_ground() -> None:
+    from exo_gym.env.exo_env import ExoFaultEnv
+
+    with pytest.raises(ValueError, match="ExoFaultContact-v0"):
+        ExoFaultEnv(ground="contact")
+
+
 def test_contact_params_validated() -> None:
     with pytest.raises(ValueError, match="timeconst_s"):
         compile_contact(body_model(), timestep_s=0.005, contact=ContactParams(timeconst_s=0.004))

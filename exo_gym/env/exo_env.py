@@ -71,6 +71,10 @@ class ExoFaultEnv(gym.Env):
 
     def __init__(self, **kwargs: Any) -> None:
         cfg: EnvConfig = make_config(**kwargs)
+        if cfg.ground == "contact" and type(self) is ExoFaultEnv:
+            raise ValueError("ground='contact' is ExoFaultContactEnv: use "
+                             "gym.make('ExoFaultContact-v0') or gym.make('ExoFault-v0', "
+                             "ground='contact')")
         self.config = cfg
         self.scenario: Scenario = load_scenario(cfg.scenario)
         self.render_mode = cfg.render_mode
