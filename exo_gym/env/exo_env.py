@@ -55,6 +55,7 @@ _OBS_Q, _OBS_DQ, _OBS_Q_REF, _OBS_DQ_REF = _S["q"], _S["dq"], _S["q_ref"], _S["d
 # q_ref, dq_ref, ddq_ref are adjacent, in the order GaitReference.evaluate_stacked gives.
 _OBS_REF = slice(_S["q_ref"].start, _S["ddq_ref"].stop)
 assert _OBS_REF.stop - _OBS_REF.start == 3 * N_JOINTS
+_OBS_INFO_REF = slice(_S["q_ref"].start, _S["dq_ref"].stop)
 _OBS_SIN, _OBS_COS, _OBS_STANCE = _S["phase"].start, _S["phase"].start + 1, _S["stance"].start
 
 
@@ -236,7 +237,7 @@ class ExoFaultEnv(gym.Env):
         if a.shape != (N_JOINTS,):
             raise ValueError(f"action must have shape (7,) (torques in N m), got {a.shape}")
         # One dot product screens for NaN/inf; only an overflow of it needs the full test.
-        if not math.isfinite(np.dot(a, a)) and not np.isfinite(a).all():
+        if not math.isfinite(a.dot(a)) and not np.isfinite(a).all():
             bad = [JOINT_NAMES[i] for i in np.flatnonzero(~np.isfinite(a))]
             raise ValueError(f"action is not finite for joint(s) {bad}: {a}")
         lim = self.torque_limits
@@ -315,20 +316,26 @@ class ExoFaultEnv(gym.Env):
 
     def _info(self, tau_cmd: np.ndarray, tau_del: np.ndarray, saturated: np.ndarray, *,
               switched: bool, diverged: bool, reward_terms: dict[str, float]) -> dict[str, Any]:
+        """The step's ``info``: new arrays only (nothing in it is reused by a later step).
+
+        ``tau_cmd``, ``tau_del`` and ``saturated`` are stored as they are: the callers
+        pass arrays made for this step alone.
+        """
         ph = self.physics
-        o = self._obs
         t = self._k * self.dt
         # The phase of the observation just written, unless the step ended before it.
         phase = self._obs_phase if t == self._obs_t else self.reference.phase(t)
+        # q_ref and dq_ref are adjacent in the observation: one copy, two views of it.
+        ref = self._obs[_OBS_INFO_REF].copy()
         info: dict[str, Any] = {
             "time": t,
             "phase": phase,
             "q_true": ph.q(),
             "dq_true": ph.dq(),
-            "q_ref": o[_OBS_Q_REF].copy(),
-            "dq_ref": o[_OBS_DQ_REF].copy(),
-            "torque_command": tau_cmd.copy(),
-            "torque_delivered": np.array(tau_del, dtype=float),
+            "q_ref": ref[:N_JOINTS],
+            "dq_ref": ref[N_JOINTS:],
+            "torque_command": tau_cmd,
+            "torque_delivered": tau_del,
             "saturated": saturated,
             "com": ph.com(),
             "cuff_force_n": self.cuffs.force_n.copy(),

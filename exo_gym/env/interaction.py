@@ -54,20 +54,6 @@ class CuffModel:
         self.force_xz = np.zeros((4, 2))
         self.torque = np.zeros(7)
 
-    def _leg(self, hip: float, knee: float, dhip: float, dknee: float) -> tuple[float, ...]:
-        """Cuff points, velocities and Jacobians of one leg (pelvis frame, x and z)."""
-        sa, ca = math.sin(hip), math.cos(hip)
-        sb, cb = math.sin(hip - knee), math.cos(hip - knee)
-        db = dhip - dknee
-        # Thigh cuff r_t (sin a, -cos a); shank cuff L (sin a, -cos a) + r_s (sin b, -cos b).
-        rt, rs, L = self.r_t, self.r_s, self.L
-        return (rt * sa, -rt * ca, rt * ca * dhip, rt * sa * dhip,
-                L * sa + rs * sb, -L * ca - rs * cb,
-                L * ca * dhip + rs * cb * db, L * sa * dhip + rs * sb * db,
-                rt * ca, rt * sa,                      # d thigh cuff / d hip
-                L * ca + rs * cb, L * sa + rs * sb,    # d shank cuff / d hip
-                -rs * cb, -rs * sb)                    # d shank cuff / d knee
-
     def compute(self, q: np.ndarray, dq: np.ndarray, q_h: np.ndarray,
                 dq_h: np.ndarray) -> np.ndarray:
         """Joint torques (N m), shape (7,), from the cuffs; updates :attr:`force_n`.
@@ -78,24 +64,44 @@ class CuffModel:
             Exoskeleton joint positions (rad) and velocities (rad/s).
         q_h, dq_h : ndarray, shape (7,)
             Wearer's intended joint positions and velocities.
+
+        Returns
+        -------
+        ndarray, shape (7,)
+            The model's torque buffer (overwritten by the next call).
         """
         K, B = self.K, self.B
+        rt, rs, L = self.r_t, self.r_s, self.L
         tau = self.torque
-        tau[:] = 0.0
         # Python floats: four legs' worth of scalar trigonometry is cheaper than numpy.
         qe, dqe, qh, dqh = q.tolist(), dq.tolist(), q_h.tolist(), dq_h.tolist()
+        t = [0.0] * 7
+        fs: list[float] = []
+        sin, cos = math.sin, math.cos
+        for ih, ik in self._legs:
+            # Thigh cuff r_t (sin a, -cos a), shank cuff L (sin a, -cos a) + r_s (sin b,
+            # -cos b), a the hip angle and b = hip - knee; the wearer's (h) and the
+            # exoskeleton's (e) points and velocities.
+            a_h, da_h = qh[ih], dqh[ih]
+            b_h, db_h = a_h - qh[ik], da_h - dqh[ik]
+            sah, cah, sbh, cbh = sin(a_h), cos(a_h), sin(b_h), cos(b_h)
+            a_e, da_e = qe[ih], dqe[ih]
+            b_e, db_e = a_e - qe[ik], da_e - dqe[ik]
+            sa, ca, sb, cb = sin(a_e), cos(a_e), sin(b_e), cos(b_e)
+            ftx = K * (rt * sah - rt * sa) + B * (rt * cah * da_h - rt * ca * da_e)
+            ftz = K * (-rt * cah - -rt * ca) + B * (rt * sah * da_h - rt * sa * da_e)
+            fsx = (K * ((L * sah + rs * sbh) - (L * sa + rs * sb))
+                   + B * ((L * cah * da_h + rs * cbh * db_h) - (L * ca * da_e + rs * cb * db_e)))
+            fsz = (K * ((-L * cah - rs * cbh) - (-L * ca - rs * cb))
+                   + B * ((L * sah * da_h + rs * sbh * db_h) - (L * sa * da_e + rs * sb * db_e)))
+            # tau = J^T F: Jacobians of the thigh cuff (hip) and the shank cuff (hip, knee).
+            t[ih] = ((rt * ca) * ftx + (rt * sa) * ftz + (L * ca + rs * cb) * fsx
+                     + (L * sa + rs * sb) * fsz)
+            t[ik] = (-rs * cb) * fsx + (-rs * sb) * fsz
+            fs += (ftx, ftz, fsx, fsz)
+        tau[:] = t
         f = self.force_xz
-        leg = self._leg
-        for row, (ih, ik) in zip((0, 2), self._legs, strict=True):
-            e = leg(qe[ih], qe[ik], dqe[ih], dqe[ik])
-            h = leg(qh[ih], qh[ik], dqh[ih], dqh[ik])
-            ftx = K * (h[0] - e[0]) + B * (h[2] - e[2])
-            ftz = K * (h[1] - e[1]) + B * (h[3] - e[3])
-            fsx = K * (h[4] - e[4]) + B * (h[6] - e[6])
-            fsz = K * (h[5] - e[5]) + B * (h[7] - e[7])
-            tau[ih] = e[8] * ftx + e[9] * ftz + e[10] * fsx + e[11] * fsz
-            tau[ik] = e[12] * fsx + e[13] * fsz
-            f[row, 0], f[row, 1], f[row + 1, 0], f[row + 1, 1] = ftx, ftz, fsx, fsz
+        f.flat[:] = fs
         np.hypot(f[:, 0], f[:, 1], out=self.force_n)
         return tau
 

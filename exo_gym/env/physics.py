@@ -137,7 +137,8 @@ class PinnedPhysics:
         i, j, k = self._warn_bad
         if w[i] or w[j] or w[k]:
             return False
-        return bool(np.maximum.reduce(np.abs(b.qvel)) < 1e3)
+        # Python comparisons on the floats (False for NaN) cost less than two reductions.
+        return all(-1e3 < v < 1e3 for v in b.qvel.tolist())
 
     def switch_stance(self) -> None:
         """Pass stance to the other foot, pinned flat where its ankle is."""

@@ -61,12 +61,14 @@ class RewardTerms:
             ``{"tracking", "zmp", "effort", "interaction"}`` floats that sum to the reward.
         """
         wt, wz, we, wi = self.w
-        mse = float(np.dot(err_rad, err_rad)) / err_rad.size
+        # ndarray.dot is np.dot (same BLAS call, same bits) without the dispatch layer;
+        # sum of the four magnitudes as Python floats, in np.add.reduce's order.
+        mse = float(err_rad.dot(err_rad)) / err_rad.size
         u = torque_nm * self.inv_lim
+        f = cuff_force_n.tolist()
         return {
             "tracking": wt * math.exp(-mse / TRACKING_SCALE_RAD**2),
             "zmp": wz * min(1.0, max(-1.0, margin_m / ZMP_SCALE_M)),
-            "effort": -we * float(np.dot(u, u)) / u.size,
-            "interaction": -wi * min(
-                float(np.add.reduce(cuff_force_n)) / (cuff_force_n.size * FORCE_SCALE_N), 1.0),
+            "effort": -we * float(u.dot(u)) / u.size,
+            "interaction": -wi * min(sum(f) / (len(f) * FORCE_SCALE_N), 1.0),
         }

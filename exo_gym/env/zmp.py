@@ -61,6 +61,28 @@ def com_accelerations(chain: Chain, data: mujoco.MjData) -> tuple[np.ndarray, np
     return r, a, dw
 
 
+def _multibody_sum(x: list[list[float]], v: list[list[float]], a: list[list[float]],
+                   c: list[float], m: list[float], iy: list[float]) -> float:
+    """The multi-body ZMP on Python floats: rows of ``xipos``, ``cvel``, ``cacc`` (lists).
+
+    ``c`` is the subtree CoM about which MuJoCo expresses ``cvel`` and ``cacc``. With
+    eight bodies one pass of scalar arithmetic costs less than numpy's per-call
+    overhead on eight-element columns; both readers use it, so they agree bit for bit.
+    """
+    c0, c2 = c[0], c[2]
+    num = den = 0.0
+    for (px, _, pz), (_, w, _, v3, _, v5), (_, dw, _, a3, _, a5), mi, ii in zip(
+            x, v, a, m, iy, strict=True):
+        rx, rz = px - c0, pz - c2
+        # Planar: w x p = (w p_z, 0, -w p_x); classical = spatial + w x velocity.
+        vx, vz = v3 + w * rz, v5 - w * rx
+        ax = a3 + dw * rz + w * vz
+        az = a5 - dw * rx - w * vx
+        num += mi * (az * px - ax * pz) - ii * dw
+        den += mi * az
+    return num / den if den > 1e-9 else float("nan")
+
+
 def zmp_multibody(chain: Chain, data: mujoco.MjData) -> float:
     """Planar ZMP x coordinate (m) from the multi-body formula.
 
@@ -74,14 +96,12 @@ def zmp_multibody(chain: Chain, data: mujoco.MjData) -> float:
     Returns
     -------
     float
-        World x of the ZMP (m).
+        World x of the ZMP (m); NaN when the vertical ground force would be <= 0.
     """
-    r, a, alpha = com_accelerations(chain, data)
-    m = chain.body_mass
-    num = np.dot(m, a[:, 2] * r[:, 0]) - np.dot(m, a[:, 0] * r[:, 2]) - np.dot(
-        chain.body_inertia_y, alpha)
-    den = np.dot(m, a[:, 2])
-    return float(num / den) if den > 1e-9 else float("nan")
+    b = chain.body_slice
+    return _multibody_sum(data.xipos[b].tolist(), data.cvel[b].tolist(),
+                          data.cacc[b].tolist(), data.subtree_com[chain.root_body].tolist(),
+                          chain.body_mass.tolist(), chain.body_inertia_y.tolist())
 
 
 def zmp_cop(chain: Chain, data: mujoco.MjData) -> tuple[float, float]:
@@ -126,8 +146,8 @@ class ZmpReader:
     """Both ZMP readers of one (chain, data) pair, bound once for per-step use.
 
     The same operations in the same order as :func:`zmp_multibody` and :func:`zmp_cop`,
-    so the same bits, on column views into ``data`` taken at construction (MjData
-    buffers never move): the per-step cost is the arithmetic, not the look-ups.
+    so the same bits, on views into ``data`` taken at construction (MjData buffers
+    never move): the per-step cost is the arithmetic, not the look-ups.
 
     Parameters
     ----------
@@ -139,34 +159,17 @@ class ZmpReader:
 
     def __init__(self, chain: Chain, data: mujoco.MjData) -> None:
         b, root = chain.body_slice, chain.root_body
-        xipos, cvel, cacc = data.xipos[b], data.cvel[b], data.cacc[b]
-        self._x, self._z = xipos[:, 0], xipos[:, 2]
-        self._w, self._v3, self._v5 = cvel[:, 1], cvel[:, 3], cvel[:, 5]
-        self._dw, self._a3, self._a5 = cacc[:, 1], cacc[:, 3], cacc[:, 5]
+        self._xipos, self._cvel, self._cacc = data.xipos[b], data.cvel[b], data.cacc[b]
         self._com = data.subtree_com[root]
         self._com_cop = data.subtree_com[chain.model.body_rootid[root]]
         self._wrench = data.cfrc_int[root]
-        self._m = chain.body_mass
-        self._iy = chain.body_inertia_y
-        # The denominator's dot product runs over a strided column in zmp_multibody
-        # (a[:, 2] of an (n, 3) array); summing the same way gives the same bits.
-        self._az = np.zeros((xipos.shape[0], 3))
+        self._m = chain.body_mass.tolist()
+        self._iy = chain.body_inertia_y.tolist()
 
     def multibody(self) -> float:
         """:func:`zmp_multibody` of the bound data (m)."""
-        c0, _, c2 = self._com.tolist()
-        x, z, w, dw = self._x, self._z, self._w, self._dw
-        rx = x - c0
-        rz = z - c2
-        vx = self._v3 + w * rz
-        vz = self._v5 - w * rx
-        ax = self._a3 + dw * rz + w * vz
-        az = self._az
-        az[:, 2] = self._a5 - dw * rx - w * vx
-        m = self._m
-        num = np.dot(m, az[:, 2] * x) - np.dot(m, ax * z) - np.dot(self._iy, dw)
-        den = np.dot(m, az[:, 2])
-        return float(num / den) if den > 1e-9 else float("nan")
+        return _multibody_sum(self._xipos.tolist(), self._cvel.tolist(), self._cacc.tolist(),
+                              self._com.tolist(), self._m, self._iy)
 
     def cop(self) -> float:
         """x of :func:`zmp_cop` of the bound data (m)."""

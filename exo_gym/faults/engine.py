@@ -72,6 +72,7 @@ class FaultEngine:
         self._dist = Disturbance(scenario.disturbance)
         self._fast_act = not self._act and self._a_noise == 0.0
         self._fast_sen = not self._sen and self._enc_std == 0.0
+        self._none = np.zeros(N_JOINTS, dtype=bool)
         self._rng_torque: VariateBlock | None = None
         self._rng_encoder: VariateBlock | None = None
         self._clear()
@@ -209,20 +210,30 @@ class FaultEngine:
             ``torque_limit`` (7,) N m: the saturation in force; ``disturbance`` (7,)
             N m; ``active_actuator`` and ``active_sensor`` (7,) bool.
         """
+        if not (self._act or self._sen):  # a scenario without faults: nothing is ever active
+            no = self._none
+            return {
+                "active": no.copy(),
+                "type": [""] * N_JOINTS,
+                "torque_added": self._delivered - self._cmd,
+                "sensor_error": self._q_meas - self._q_true,
+                "torque_noise": self._noise.copy(),
+                "torque_limit": self._limit.copy(),
+                "disturbance": self._d.copy(),
+                "active_actuator": no.copy(),
+                "active_sensor": no.copy(),
+            }
         a_act = np.zeros(N_JOINTS, dtype=bool)
         a_sen = np.zeros(N_JOINTS, dtype=bool)
-        if self._act or self._sen:
-            types: list[list[str]] = [[] for _ in range(N_JOINTS)]
-            for stages, flags in ((self._act, a_act), (self._sen, a_sen)):
-                for s in stages:
-                    if s.last_active:
-                        flags[s.idx] = True
-                        for i in s.idx:
-                            if s.label not in types[i]:
-                                types[i].append(s.label)
-            names = ["+".join(x) for x in types]
-        else:  # a scenario without faults: nothing is ever active
-            names = [""] * N_JOINTS
+        types: list[list[str]] = [[] for _ in range(N_JOINTS)]
+        for stages, flags in ((self._act, a_act), (self._sen, a_sen)):
+            for s in stages:
+                if s.last_active:
+                    flags[s.idx] = True
+                    for i in s.idx:
+                        if s.label not in types[i]:
+                            types[i].append(s.label)
+        names = ["+".join(x) for x in types]
         return {
             "active": a_act | a_sen,
             "type": names,

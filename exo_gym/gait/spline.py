@@ -42,8 +42,8 @@ class HermiteTable:
         self._bind()
 
     def _bind(self) -> None:
-        # Coefficient-major copy of the rows, (n, 6, 3 m): each Horner operand is one
-        # contiguous row, read without a strided column view.
+        # Coefficient-major copy of the rows, (n, 6, 3 m): one interval's block is a
+        # contiguous (6, 3 m) matrix for the product with the powers of u.
         self._cols = np.ascontiguousarray(self.rows.transpose(0, 2, 1))
 
     def rescale(self, first: float, second: float) -> None:
@@ -64,19 +64,10 @@ class HermiteTable:
         if i >= self.n:  # phase rounding just below 1
             i = self.n - 1
         u = x - i
-        c = self._cols[i]
-        # Horner on the six coefficient rows, in place on one new array.
-        out = c[5] * u
-        out += c[4]
-        out *= u
-        out += c[3]
-        out *= u
-        out += c[2]
-        out *= u
-        out += c[1]
-        out *= u
-        out += c[0]
-        return out
+        u2 = u * u
+        # One product of the powers (1, u, .., u^5) with the interval's coefficient rows:
+        # a single BLAS call costs less than Horner's ten small in-place numpy operations.
+        return np.dot((1.0, u, u2, u2 * u, u2 * u2, u2 * u2 * u), self._cols[i])
 
     def evaluate_many(self, phase: np.ndarray) -> np.ndarray:
         """Values, d1, d2 stacked, shape (N, 3 m), at many phases."""
