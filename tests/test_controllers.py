@@ -400,6 +400,50 @@ def test_aftc_estimates_isolates_and_compensates_a_bias_fault() -> None:
     assert rmse["aftc"] < rmse["pftc"], rmse
 
 
+@pytest.mark.parametrize("injection", ["diagonal", "momentum"])
+def test_estimation_channel_leaves_the_control_unchanged(injection: str) -> None:
+    # fault_estimator='momentum' runs a second observer for the fault-torque estimate
+    # and the FDI only: the law cancels the control observer's z^ either way, so the
+    # torques are the same bits; only the estimate (and what the FDI sees) differs.
+    env = SwitchingFakeEnv(duration=0.6, plant_scale=1.2, torque_noise=0.05,
+                           fault=bias_fault("waist", 15.0, 0.3))
+    runs = {est: rollout(env, C.make("aftc", env, params_path=False, fault_estimator=est,
+                                     observer_injection=injection, fdi_threshold=5.0))
+            for est in ("momentum", "observer")}
+    np.testing.assert_array_equal(runs["momentum"]["tau"], runs["observer"]["tau"])
+    for r in runs.values():
+        cancelled = np.array([d["torque_cancelled"] for d in r["diag"]])
+        np.testing.assert_array_equal(cancelled[0], np.zeros(N_JOINTS))
+    raw = {k: np.array([d["fault_torque_raw"] for d in r["diag"]]) for k, r in runs.items()}
+    z_hat = np.array([d["z_hat"] for d in runs["observer"]["diag"]])
+    np.testing.assert_array_equal(raw["observer"], z_hat)
+    if injection == "diagonal":
+        assert np.abs(raw["momentum"] - raw["observer"]).max() > 0.1
+
+
+def test_momentum_estimator_tracks_a_heavy_coupled_joint_at_its_slew_rate() -> None:
+    # Waist made the heaviest joint and coupled to every other (M + k k^T, as a stance
+    # leg carries the body). Per-joint gains L_tau (M^-1)_ii cross-talk through the
+    # coupled M^-1 and slow the heavy joint's estimate; in momentum coordinates each
+    # joint's torque estimate is Levant's unit-input channel, so a step is tracked at
+    # the slew rate 1.1 L_tau whatever the inertia.
+    onset, bias, lip = 0.3, 20.0, 200.0
+    env = FakeEnv(duration=0.7, fault=bias_fault("waist", bias, onset), q0_offset=0.0)
+    k = np.array([6.0, 2.0, 1.0, 0.5, 2.0, 1.0, 0.5])
+    for model in (env.nominal, env.plant):
+        model.b = model.b + np.outer(k, k)
+    t90 = {}
+    for est in ("momentum", "observer"):
+        r = rollout(env, C.make("aftc", env, params_path=False, fault_estimator=est,
+                                friction_id=False, observer_lipschitz=lip))
+        raw = np.array([d["fault_torque_raw"] for d in r["diag"]])[:, JOINT_INDEX["waist"]]
+        reached = (r["t"] >= onset) & (raw >= 0.9 * bias)
+        t90[est] = float(r["t"][np.flatnonzero(reached)[0]] - onset)
+    slew = 0.9 * bias / (1.1 * lip)                  # 82 ms
+    assert t90["momentum"] <= slew + 0.01, t90
+    assert t90["observer"] > 1.5 * t90["momentum"], t90
+
+
 class SwitchingFakeEnv(FakeEnv):
     """FakeEnv whose stance flag alternates every ``period`` s (the model is unchanged)."""
 
@@ -568,22 +612,21 @@ def test_full_env_smoke_bias_across_stance_switches() -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize("joint, bias, onset", [
     ("knee_r", 15.0, 0.4),          # within the first stride: a short friction fit
+    ("hip_r", -25.0, 0.3),          # at the end of the detector's warm-up
+    ("waist", -25.0, 0.45),
     ("ankle_r", 30.0, 1.5),
     ("knee_l", -20.0, 2.3),
-    pytest.param("ankle_l", 25.0, 0.7, marks=pytest.mark.xfail(strict=False, reason=(
-        "diagonal injection: the stance-side estimate plateaus near 16-17 N m for "
-        "0.3 s after onset (small gain L_tau (M^-1)_ii); measured max error from "
-        "onset+0.3 s 8.35 N m (33 %), isolation correct (ankle_l at 0.754 s)"))),
-    pytest.param("waist", 20.0, 1.3, marks=pytest.mark.xfail(strict=False, reason=(
-        "diagonal injection: slow convergence on the coupled waist; measured max "
-        "error from onset+0.3 s 2.52 N m (12.6 %) at 1.61 s, isolation correct "
-        "(waist at 1.361 s)"))),
+    ("ankle_l", 25.0, 0.7),         # stance-side ankle: the largest inertia
+    ("ankle_l", -15.0, 1.2),
+    ("hip_l", 20.0, 0.7),
+    ("waist", 20.0, 1.3),
 ])
 def test_full_env_bias_on_other_joints_is_estimated_and_isolated(joint: str, bias: float,
                                                                  onset: float) -> None:
-    # The acceptance should hold for a constant bias on any single joint, any sign and
-    # onset: the friction fit frozen at detection leaves the fault torque in the
-    # residual. Cases marked xfail record, with their measured numbers, where it does not.
+    # The acceptance holds for a constant bias on any single joint, any sign and onset:
+    # the estimation channel's momentum-coordinate injections give every joint the same
+    # bandwidth whatever its inertia, and the friction fit frozen at detection leaves
+    # the fault torque in the residual.
     r = run_env("aftc", bias_card(joint, bias, onset, onset + 0.9))
     check_bias_isolation(r, joint, onset)
     check_bias_estimate(r, joint, bias, onset)

@@ -32,6 +32,18 @@ Choices (named parameters):
   estimates, but the torque noise passes into the cancelled estimate (paper scenario,
   5 seeds: AFTC post-fault RMSE 2.16 mrad against the PFTC's 1.96) and the calibrated
   noisy thresholds rise to 35-61 N m.
+* ``fault_estimator = "momentum"``: the fault-torque estimate (``fault_torque_hat``,
+  the FDI residual, the friction fit) comes from a second observer in torque units
+  with momentum-coordinate injections, fed the same f, M^ and M^-1; the law keeps
+  cancelling the control observer's z^. The two observers answer different needs:
+  the estimate must reach any joint's fault torque at the same rate whatever the
+  joint's inertia (ExoFault-v0, constant bias on one joint, 15-30 N m: the stance
+  ankle's estimate was 33 % off 0.3 s after onset with the diagonal form, within
+  2 % with the momentum form), the cancelled torque must keep the torque noise out of
+  the loop. Under the paper's torque noise the estimator passes that noise (it is an
+  unknown torque), so its calibrated noisy-condition thresholds (30-64 N m) are about
+  twice those of the diagonal form; the cancelled torque, and hence the tracking, are
+  those of the diagonal form.
 * ``friction_id = True``: z^ also carries what the nominal model lacks before any fault,
   chiefly joint friction (about 2 N m on a swinging knee). A per-joint fit of
   c sign(dq) + v dq to the fault-free z^ (:mod:`exo_gym.controllers.friction`), fed
@@ -52,8 +64,9 @@ through a heel-strike impact map every half stride; ``Controller.steps_since_swi
 * One step later, the first velocity reading after the impact, x1^ and x2^ restart on
   the measurement (no fixed parameter: set by the env's backward-difference velocity).
 * ``switch_blank_s`` (default 0.08 s): while the observer reconverges, detection is
-  blanked, the residual is held and the law cancels the held, filtered estimate (and
-  S3 uses the model acceleration with it) instead of the live one.
+  blanked, the residual is held and the law cancels the control observer's held
+  estimate, low-passed at ``fdi_filter_hz`` (and S3 uses the model acceleration with
+  it), instead of the live one.
 * PFTC's ``switch_freeze_s`` (A^ not adapted) applies too.
 
 FDI (:mod:`exo_gym.controllers.fdi`): thresholds ``fdi_threshold`` (N m), calibrated
@@ -128,6 +141,19 @@ class AFTCParams(PFTCParams):
             "estimate sees its own error only (better decoupling), but torque noise "
             "passes into the cancelled estimate (paper scenario: post-fault RMSE above "
             "the PFTC's) and the noisy-condition thresholds are several times larger"))
+    fault_estimator: str = field(default="momentum", metadata=spec(
+        unit="-", choices=("momentum", "observer"),
+        doc="source of the fault-torque estimate (fault_torque_hat, the FDI residual, "
+            "the friction fit). 'momentum': a second super-twisting observer in torque "
+            "units with momentum-coordinate injections (observer module, 'Coupled "
+            "input'), fed the same model acceleration, M^ and M^-1, used for "
+            "estimation only: every joint's torque estimate has the same bandwidth "
+            "whatever its inertia (a 25 N m step on the stance ankle within 2 % at "
+            "0.3 s on ExoFault-v0, against 33 % with the diagonal form), while the law "
+            "still cancels the control observer's z^ (observer_injection), so its "
+            "noise rejection is unchanged. 'observer': the control observer's z^ is "
+            "also the estimate (one observer; the coupled stance joints then converge "
+            "in 0.4-0.6 s)"))
     observer_discretisation: str = field(default="taylor", metadata=spec(
         unit="-", choices=DISCRETISATIONS,
         doc="observer integration scheme (observer module)"))
@@ -187,11 +213,17 @@ class AFTCParams(PFTCParams):
         doc="prior standard deviation of the Coulomb (N m) and viscous (N m s/rad) "
             "coefficients around 0: the order of a geared joint's friction; a ridge "
             "that keeps a joint barely moving from an ill-conditioned fit"))
-    friction_id_noise_nm: float = field(default=0.5, metadata=spec(
+    friction_id_noise_nm: float = field(default=2.0, metadata=spec(
         unit="N m", gt=0.0,
-        doc="standard deviation of z^ about the friction model in the fit: the "
-            "observer's sampling chatter, a few 1.1 L_tau dt (0.25 N m at L_tau = "
-            "224 N m/s, 1 kHz)"))
+        doc="standard deviation of z^ about the friction model in the fit, which sets "
+            "the weight of the prior: beyond the white sampling chatter (a few 1.1 "
+            "L_tau dt, 0.25 N m at L_tau = 224 N m/s, 1 kHz) the deviation holds the "
+            "observer's convergence transients and unmodelled torques, correlated over "
+            "tens of samples, so 1 kHz samples carry less information than white noise "
+            "of that size. On ExoFault-v0 0.5 N m let the first 0.1 s of data fit a "
+            "viscous coefficient of -2 N m s/rad on a hip (several times the joint's), "
+            "a 3.5 N m error on a fault detected at 0.35 s; 2 N m keeps early fits "
+            "near the prior and still fits within a stride"))
     switch_blank_s: float = field(default=0.08, metadata=spec(
         unit="s", ge=0.0,
         doc="stance-switch safeguard: for this long after the stance flag changes, "
@@ -218,11 +250,18 @@ class AFTC(PFTC):
         p = self.params
         self._l_tau = p.vec("observer_lipschitz")
         self.observer = SuperTwistingObserver(self._l_tau, self.dt, p.observer_discretisation)
+        self._torque_input = p.observer_input == "torque"
+        self._momentum = self._torque_input and p.observer_injection == "momentum"
+        # The estimation channel: a second observer unless the control observer already
+        # is the momentum form (or fault_estimator asks for the control observer).
+        self._separate = p.fault_estimator == "momentum" and not self._momentum
+        self.estimator = (SuperTwistingObserver(self._l_tau, self.dt, p.observer_discretisation)
+                          if self._separate else self.observer)
+        self._estimate_in_torque = self._separate or self._torque_input
         self.fdi = FaultDetector(self._thresholds(), p.fdi_dwell_s, p.fdi_warmup_s,
                                  self.dt, p.fdi_filter_hz, p.fdi_isolation_s)
         self._blank_steps = round(p.switch_blank_s / self.dt)
-        self._torque_input = p.observer_input == "torque"
-        self._momentum = self._torque_input and p.observer_injection == "momentum"
+        self._held_gamma = 1.0 - np.exp(-2.0 * np.pi * p.fdi_filter_hz * self.dt)
         self._a3_tau = 1.1 * self._l_tau
         self.friction = FrictionIdentifier(N_JOINTS, self.dt, p.friction_id_memory_s,
                                            p.friction_id_delay_s, p.friction_id_prior,
@@ -241,85 +280,103 @@ class AFTC(PFTC):
     def _reset_state(self) -> None:
         super()._reset_state()
         self.observer.reset()
+        self.estimator.reset()
         self.fdi.reset()
         self._m = np.eye(N_JOINTS)
+        self._m_inv = np.eye(N_JOINTS)
         self._h = np.zeros(N_JOINTS)
         self.friction.reset()
         self._fault_raw = np.zeros(N_JOINTS)
+        self._cancelled = np.zeros(N_JOINTS)
+        self._held = np.zeros(N_JOINTS)
         self._friction_hat = np.zeros(N_JOINTS)
         self._blank = False
 
+    def _observers(self) -> tuple[SuperTwistingObserver, ...]:
+        return (self.observer, self.estimator) if self._separate else (self.observer,)
+
     def _control(self, meas: Measurement) -> np.ndarray:
-        obs = self.observer
-        if not obs.initialised:
-            obs.reset(meas.q, meas.dq)
+        if not self.observer.initialised:
+            for o in self._observers():
+                o.reset(meas.q, meas.dq)
         p = self.params
         since = self.steps_since_switch
         if since == 1:
             # First velocity reading after the impact: restart x1^, x2^ on the
             # measurement (the jump would otherwise be chased by the injections).
-            obs.restart(meas.q, meas.dq)
-        dq = obs.x2 if p.velocity_source == "observer" else meas.dq
+            for o in self._observers():
+                o.restart(meas.q, meas.dq)
+        dq = self.observer.x2 if p.velocity_source == "observer" else meas.dq
         m, h = self.nominal.dynamics(meas.q, dq, meas.stance)
+        # One inversion per step serves f = M^-1 (tau - h), the observers' input map and
+        # the blanked S3 acceleration.
+        m_inv = np.linalg.inv(m)
         if since == 0:
             self._on_switch(meas, m)
-        self._m, self._h = m, h
+        self._m, self._h, self._m_inv = m, h, m_inv
         self._blank = since is not None and since < self._blank_steps
-        # Held unknown torque while blanked: the held fault residual plus the friction
-        # fit at the present velocity (the law cancels the whole unknown torque).
-        held = self.fdi.residual + self.friction.torque(meas.dq) if self._blank else None
+        # Held unknown torque while blanked: the control observer's low-passed torque
+        # estimate before the switch (the law cancels the whole unknown torque).
+        held = self._held if self._blank else None
         if p.accel_source == "observer":
             if self.step_count == 0:
                 acc = meas.ddq_ref
-            elif self._blank:
+            elif held is not None:
                 # The observer's acceleration is unreliable while it reconverges: use
                 # the model with the held torque estimate.
-                acc = np.linalg.solve(m, self.last_action + held - h)
+                acc = m_inv @ (self.last_action + held - h)
             else:
-                acc = obs.acceleration
+                acc = self.observer.acceleration
         else:
             acc = self._acceleration(meas, m, h, dq)
         tau = self._sliding_torque(meas, dq, acc, m, h)
         if p.compensate:
-            tau = tau - (held if held is not None else self._torque_estimate(m))
+            self._cancelled = held if held is not None else self._torque_estimate(m)
+            tau = tau - self._cancelled
         return tau
 
     def _torque_estimate(self, m: np.ndarray) -> np.ndarray:
-        """Unfiltered fault-torque estimate (N m): z^, or M^ z^ in acceleration form."""
+        """Control observer's unknown torque (N m): z^, or M^ z^ in acceleration form."""
         z = self.observer.z
         return z.copy() if self._torque_input else m @ z
 
     def _on_switch(self, meas: Measurement, m_new: np.ndarray) -> None:
         """The stance flag changed: new model; restart x1^, set z^ (``switch_z``)."""
-        obs = self.observer
         mode = self.params.switch_z
-        if mode == "zero":
-            z = np.zeros(N_JOINTS)
-        elif (mode == "torque") == self._torque_input:
-            z = obs.z                                      # already in the kept units
-        elif mode == "torque":
-            z = np.linalg.solve(m_new, self._m @ obs.z)    # acceleration form, keep M^ z^
-        else:
-            z = m_new @ np.linalg.solve(self._m, obs.z)    # torque form, keep M^-1 z^
-        obs.restart(meas.q, z=z)
+        for o in self._observers():
+            torque_units = self._torque_input or o is not self.observer
+            if mode == "zero":
+                z = np.zeros(N_JOINTS)
+            elif (mode == "torque") == torque_units:
+                z = o.z                                    # already in the kept units
+            elif mode == "torque":
+                z = np.linalg.solve(m_new, self._m @ o.z)  # acceleration form, keep M^ z^
+            else:
+                z = m_new @ (self._m_inv @ o.z)            # torque form, keep M^-1 z^
+            o.restart(meas.q, z=z)
 
     def _after_clip(self, meas: Measurement, tau_raw: np.ndarray,
                     tau_applied: np.ndarray) -> None:
         self._integrate(tau_raw)
-        m, h = self._m, self._h
-        if self._torque_input:
-            m_inv = np.linalg.inv(m)
-            f = m_inv @ (tau_applied - h)
-            if self._momentum:
-                self.observer.update(meas.q, f, input_map=m_inv, input_rate=self._a3_tau,
-                                     output_map=m)
-            else:
-                self.observer.update(meas.q, f, self._l_tau * np.diag(m_inv),
-                                     input_map=m_inv, input_rate=self._a3_tau)
+        m, h, m_inv = self._m, self._h, self._m_inv
+        f = m_inv @ (tau_applied - h)
+        obs = self.observer
+        if self._momentum:
+            obs.update(meas.q, f, input_map=m_inv, input_rate=self._a3_tau, output_map=m)
+        elif self._torque_input:
+            obs.update(meas.q, f, self._l_tau * np.diag(m_inv), input_map=m_inv,
+                       input_rate=self._a3_tau)
         else:
-            f = np.asarray(np.linalg.solve(m, tau_applied - h), dtype=float)
-            self.observer.update(meas.q, f, self._l_tau / np.diag(m))
-        self._fault_raw = self._torque_estimate(m)
+            obs.update(meas.q, f, self._l_tau / np.diag(m))
+        if not self._blank:
+            # Low-passed like the FDI residual; held while blanked (switch_blank_s).
+            gamma = self._held_gamma if self.step_count > 0 else 1.0
+            self._held = self._held + gamma * (self._torque_estimate(m) - self._held)
+        if self._separate:
+            self.estimator.update(meas.q, f, input_map=m_inv, input_rate=self._a3_tau,
+                                  output_map=m)
+        z = self.estimator.z
+        self._fault_raw = z.copy() if self._estimate_in_torque else m @ z
         fault = self._fault_raw
         if self.params.friction_id:
             fr = self.friction
@@ -332,19 +389,22 @@ class AFTC(PFTC):
         self.fdi.update(fault, self.time_s, hold=self._blank)
 
     def diagnostics(self) -> dict[str, Any]:
-        """PFTC signals plus ``dq_hat`` (rad/s), ``z_hat`` (rad/s^2), ``fault_torque_hat``
-        (N m: M^ z^ less the friction fit, low-pass filtered at ``fdi_filter_hz``, the FDI
-        residual; also under ``fdi_residual``), ``fault_torque_raw`` (N m: unfiltered
-        M^ z^, what eq. 10 cancels), ``friction_hat`` (N m: the friction fit at the
-        last velocity), ``friction_coef`` (shape (7, 2): the fit's Coulomb (N m) and
-        viscous (N m s/rad) coefficients of the unknown torque), ``fault_detected``
-        (7 bools), ``detection_time`` (s or None), ``isolated_joint`` (name or None);
-        all copies."""
+        """PFTC signals plus ``dq_hat`` (rad/s) and ``z_hat`` (N m, or rad/s^2 in
+        acceleration form) of the control observer, ``fault_torque_hat`` (N m: the
+        estimator's unknown torque less the friction fit, low-pass filtered at
+        ``fdi_filter_hz``, the FDI residual; also under ``fdi_residual``),
+        ``fault_torque_raw`` (N m: the estimator's unfiltered unknown torque),
+        ``torque_cancelled`` (N m: what eq. 10 subtracted this step), ``friction_hat``
+        (N m: the friction fit at the last velocity), ``friction_coef`` (shape (7, 2):
+        the fit's Coulomb (N m) and viscous (N m s/rad) coefficients of the unknown
+        torque), ``fault_detected`` (7 bools), ``detection_time`` (s or None),
+        ``isolated_joint`` (name or None); all copies."""
         fdi = self.fdi
         return {**super().diagnostics(),
                 "dq_hat": self.observer.x2.copy(), "z_hat": self.observer.z.copy(),
                 "fault_torque_hat": fdi.residual.copy(),
                 "fault_torque_raw": self._fault_raw.copy(),
+                "torque_cancelled": np.array(self._cancelled, dtype=float),
                 "friction_hat": self._friction_hat.copy(),
                 "friction_coef": self.friction.theta.copy(),
                 "fdi_residual": fdi.residual.copy(), "fault_detected": fdi.flags.copy(),
