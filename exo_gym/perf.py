@@ -10,7 +10,9 @@ Measured:
 2. ``env.step`` per second (zero torque): nominal scenario, and the ``paper`` scenario;
 3. closed loop (``policy.predict`` + ``env.step``) per second for ctc, smc, pftc, aftc,
    and the cost of one ``nominal.dynamics`` call;
-4. a sweep's episodes per second with 1 and with 2 workers.
+4. a sweep's episodes per second with 1 worker (in-process) and with 2 workers, the
+   latter both in steady state (on a pool started beforehand: the scaling target) and
+   cold (``run_sweep`` starting its own pool), with the start-up cost this implies.
 
 The ratio for (2) and (3) compares like with like: control steps per second times the
 physics steps per control step, over raw ``mj_step`` calls per second.
@@ -84,7 +86,7 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
     import exo_gym
     from exo_gym import controllers
     from exo_gym.benchmark.spec import PolicySpec
-    from exo_gym.benchmark.sweep import run_sweep
+    from exo_gym.benchmark.sweep import local_pool, run_sweep
 
     jobs = ["raw", "env_nominal", "env_paper", "dynamics", "ctc", "smc", "pftc", "aftc",
             "sweep1", "sweep2"]
@@ -119,6 +121,9 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
         e = gym.make("ExoFault-v0", scenario=scen, terminate_on_fall=False).unwrapped
         res[f"{key}_per_s"] = _median_rate(env_loop(e), repeats)
         bar.update()
+    # The same through gym.make's wrappers (order enforcing, passive env checker).
+    wrapped = gym.make("ExoFault-v0", scenario="nominal", terminate_on_fall=False)
+    res["env_nominal_wrapped_per_s"] = _median_rate(env_loop(wrapped), repeats)
 
     q0, dq0, _ = env.reference.evaluate(0.3)
 
@@ -149,15 +154,27 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
         res[f"closed_{name}_per_s"] = _median_rate(loop, repeats)
         bar.update()
 
-    for w in (1, 2):
-        def sweep(w: int = w) -> int:
-            with tempfile.TemporaryDirectory() as tmp:
-                run_sweep([PolicySpec("ctc")], ["nominal"], range(episodes), tmp,
-                          env_kwargs={"duration": episode_s}, workers=w)
-            return episodes
+    # The 1-worker sweep runs in this (warm) process. The 2-worker sweep is measured
+    # cold (run_sweep starts its own pool: forkserver, workers, their first env) and in
+    # steady state (on a pool started and warmed before the clock); start-up is the
+    # difference of the two times.
+    def sweep(w: int, executor: Any = "local", duration: float = episode_s,
+              n: int = episodes) -> int:
+        with tempfile.TemporaryDirectory() as tmp:
+            run_sweep([PolicySpec("ctc")], ["nominal"], range(n), tmp,
+                      env_kwargs={"duration": duration}, workers=w, executor=executor)
+        return n
 
-        res[f"sweep{w}_episodes_per_s"] = _median_rate(sweep, max(1, repeats // 2))
-        bar.update()
+    sweep_repeats = max(1, repeats // 2)
+    res["sweep1_episodes_per_s"] = _median_rate(lambda: sweep(1), sweep_repeats)
+    res["sweep2_cold_episodes_per_s"] = _median_rate(lambda: sweep(2), sweep_repeats)
+    with local_pool(2) as pool:
+        sweep(2, pool, duration=0.05, n=4)  # every worker up, with its first env built
+        res["sweep2_episodes_per_s"] = _median_rate(lambda: sweep(2, pool), sweep_repeats)
+    res["sweep_episodes"], res["sweep_episode_s"] = episodes, episode_s
+    res["sweep2_startup_s"] = (episodes / res["sweep2_cold_episodes_per_s"]
+                               - episodes / res["sweep2_episodes_per_s"])
+    bar.update(2)
     bar.close()
 
     raw_per_ctrl = res["raw_mj_step_per_s"] / n_sub
@@ -165,10 +182,12 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
     res["ratio"] = {
         "env_nominal": res["env_nominal_per_s"] / raw_per_ctrl,
         "env_paper": res["env_paper_per_s"] / raw_per_ctrl,
+        "env_nominal_wrapped": res["env_nominal_wrapped_per_s"] / raw_per_ctrl,
         **{f"closed_{n}": res[f"closed_{n}_per_s"] / raw_per_ctrl
            for n in ("ctc", "smc", "pftc", "aftc")},
         "dynamics_vs_mj_step": res["dynamics_us"] * 1e-6 * res["raw_mj_step_per_s"],
         "sweep_scaling": res["sweep2_episodes_per_s"] / res["sweep1_episodes_per_s"],
+        "sweep_scaling_cold": res["sweep2_cold_episodes_per_s"] / res["sweep1_episodes_per_s"],
     }
     res["machine"] = {
         "platform": platform.platform(), "processor": platform.processor() or platform.machine(),
@@ -206,6 +225,8 @@ def to_markdown(res: dict[str, Any], command: str) -> str:
         "|---|---:|---:|---:|---|",
         row("env.step, nominal, zero torque", res["env_nominal_per_s"], r["env_nominal"],
             TARGETS["env_nominal"]),
+        row("env.step, nominal, through gym.make's wrappers", res["env_nominal_wrapped_per_s"],
+            r["env_nominal_wrapped"], None),
         row("env.step, paper scenario", res["env_paper_per_s"], r["env_paper"], None),
     ]
     for n in ("ctc", "smc", "pftc", "aftc"):
@@ -216,10 +237,15 @@ def to_markdown(res: dict[str, Any], command: str) -> str:
         f"One `nominal.dynamics` call: {res['dynamics_us']:.1f} us "
         f"({r['dynamics_vs_mj_step']:.2f} raw `mj_step` calls).",
         "",
-        f"Sweep (ctc, nominal): {res['sweep1_episodes_per_s']:.2f} episodes/s with 1 worker, "
-        f"{res['sweep2_episodes_per_s']:.2f} with 2: scaling {r['sweep_scaling']:.2f}x "
-        f"(target {TARGETS['sweep_scaling']}x, "
-        f"{'met' if r['sweep_scaling'] >= TARGETS['sweep_scaling'] else 'missed'}).",
+        f"Sweep (ctc, nominal, {res['sweep_episodes']} episodes of {res['sweep_episode_s']:g} s): "
+        f"{res['sweep1_episodes_per_s']:.2f} episodes/s with 1 worker (in the driver "
+        f"process); with 2 workers {res['sweep2_episodes_per_s']:.2f} in steady state (a pool "
+        f"started beforehand): scaling {r['sweep_scaling']:.2f}x (target "
+        f"{TARGETS['sweep_scaling']}x, "
+        f"{'met' if r['sweep_scaling'] >= TARGETS['sweep_scaling'] else 'missed'}). "
+        f"Counting the start-up of the pool `run_sweep` builds for itself "
+        f"({res['sweep2_startup_s']:.1f} s, once per call): "
+        f"{res['sweep2_cold_episodes_per_s']:.2f} episodes/s, {r['sweep_scaling_cold']:.2f}x.",
         "",
         "## What limits the missed targets",
         "",

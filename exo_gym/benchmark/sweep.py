@@ -166,6 +166,23 @@ def _init_worker(designs: list[Any]) -> None:
         seed_designs(designs)
 
 
+def local_pool(workers: int) -> cf.ProcessPoolExecutor:
+    """The process pool of a local sweep with ``workers`` (>= 1) processes.
+
+    Forkserver start method (workers never inherit the driver's state) with the
+    :data:`WORKER_PRELOAD` modules imported once in the server, and every worker started
+    with the gait designs the driver has already computed. :func:`run_sweep` builds one
+    per call for ``workers > 1``; pass one as ``executor`` to share it (and its
+    start-up) between sweeps.
+    """
+    if not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers must be an int >= 1, got {workers!r}")
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(list(WORKER_PRELOAD))
+    return cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
+                                  initializer=_init_worker, initargs=(_driver_designs(),))
+
+
 def _iter_results(tasks: list[Task], executor: Any, workers: int,
                   address: str | None) -> Iterable[Outcome]:
     """Yield (task, result or the exception it raised) as episodes finish."""
@@ -181,11 +198,7 @@ def _iter_results(tasks: list[Task], executor: Any, workers: int,
             yield _run_safely(t)
         return
     if executor == "local":
-        ctx = mp.get_context("forkserver")
-        ctx.set_forkserver_preload(list(WORKER_PRELOAD))
-        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
-                                    initializer=_init_worker,
-                                    initargs=(_driver_designs(),)) as pool:
+        with local_pool(workers) as pool:
             yield from _iter_results(tasks, pool, workers, address)
         return
     import ray

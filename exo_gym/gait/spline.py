@@ -67,7 +67,7 @@ class HermiteTable:
         u2 = u * u
         # One product of the powers (1, u, .., u^5) with the interval's coefficient rows:
         # a single BLAS call costs less than Horner's ten small in-place numpy operations.
-        return np.dot((1.0, u, u2, u2 * u, u2 * u2, u2 * u2 * u), self._cols[i])
+        return np.array((1.0, u, u2, u2 * u, u2 * u2, u2 * u2 * u)).dot(self._cols[i])
 
     def evaluate_many(self, phase: np.ndarray) -> np.ndarray:
         """Values, d1, d2 stacked, shape (N, 3 m), at many phases."""
