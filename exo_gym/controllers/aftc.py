@@ -89,6 +89,16 @@ from exo_gym.controllers.params import ParamsBase, SearchDim, document, spec
 from exo_gym.controllers.pftc import PFTC, PFTCParams
 from exo_gym.joints import N_JOINTS
 
+try:
+    # The gufunc behind np.linalg.inv, without its per-call wrapping (a third of the
+    # cost on a 7 x 7 matrix); same bits. M^ is symmetric positive definite.
+    from numpy.linalg import _umath_linalg
+
+    def _inv(m: np.ndarray) -> np.ndarray:
+        return _umath_linalg.inv(m, signature="d->d")
+except (ImportError, AttributeError):                  # pragma: no cover
+    _inv = np.linalg.inv
+
 
 @document
 @dataclass(frozen=True)
@@ -310,7 +320,7 @@ class AFTC(PFTC):
         m, h = self.nominal.dynamics(meas.q, dq, meas.stance)
         # One inversion per step serves f = M^-1 (tau - h), the observers' input map and
         # the blanked S3 acceleration.
-        m_inv = np.linalg.inv(m)
+        m_inv = _inv(m)
         if since == 0:
             self._on_switch(meas, m)
         self._m, self._h, self._m_inv = m, h, m_inv
@@ -364,10 +374,10 @@ class AFTC(PFTC):
         if self._momentum:
             obs.update(meas.q, f, input_map=m_inv, input_rate=self._a3_tau, output_map=m)
         elif self._torque_input:
-            obs.update(meas.q, f, self._l_tau * np.diag(m_inv), input_map=m_inv,
+            obs.update(meas.q, f, self._l_tau * m_inv.diagonal(), input_map=m_inv,
                        input_rate=self._a3_tau)
         else:
-            obs.update(meas.q, f, self._l_tau / np.diag(m))
+            obs.update(meas.q, f, self._l_tau / m.diagonal())
         if not self._blank:
             # Low-passed like the FDI residual; held while blanked (switch_blank_s).
             gamma = self._held_gamma if self.step_count > 0 else 1.0

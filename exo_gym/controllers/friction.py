@@ -74,13 +74,24 @@ class FrictionIdentifier:
         """Forget the fit (theta = 0, prior covariance) and the delayed samples."""
         k = N_REGRESSORS
         self.theta = np.zeros((self.n, k))
-        self.cov = np.tile(self._p0 * np.eye(k), (self.n, 1, 1))
+        # The symmetric 2 x 2 covariance per joint as three contiguous arrays (the hot
+        # path works on them); ``cov`` assembles the (n, 2, 2) array.
+        self._p00 = np.full(self.n, self._p0)
+        self._p01 = np.zeros(self.n)
+        self._p11 = np.full(self.n, self._p0)
         self.frozen = False
         size = self.delay + 1
-        self._phi = np.zeros((size, self.n, N_REGRESSORS))
+        # Ring buffer of (dq, z) samples; the regressor is formed when a sample is fitted.
+        self._dq = np.zeros((size, self.n))
         self._y = np.zeros((size, self.n))
         self._valid = np.zeros(size, dtype=bool)
         self._k = 0
+
+    @property
+    def cov(self) -> np.ndarray:
+        """Covariance of theta per joint, shape (n, 2, 2), in units of ``noise_nm``^2."""
+        return np.stack([np.stack([self._p00, self._p01], -1),
+                         np.stack([self._p01, self._p11], -1)], -2)
 
     @staticmethod
     def regressor(dq: np.ndarray) -> np.ndarray:
@@ -90,7 +101,8 @@ class FrictionIdentifier:
 
     def torque(self, dq: np.ndarray) -> np.ndarray:
         """Fitted friction part of the unknown torque (N m) at velocities dq (rad/s)."""
-        return np.einsum("ij,ij->i", self.regressor(dq), self.theta)
+        th = self.theta
+        return th[:, 0] * np.sign(dq) + th[:, 1] * dq
 
     def freeze(self) -> None:
         """Stop fitting (a fault is detected): theta stays as it is."""
@@ -112,28 +124,35 @@ class FrictionIdentifier:
             return
         slot = self._k % (self.delay + 1)
         self._k += 1
-        old_phi, old_y, old_valid = (self._phi[slot].copy(), self._y[slot].copy(),
-                                     bool(self._valid[slot]))
-        self._phi[slot] = self.regressor(dq)
-        self._y[slot] = z
-        self._valid[slot] = valid
         if self.delay > 0:
-            if self._k <= self.delay or not old_valid:
-                return
-            phi, y = old_phi, old_y
-        else:
-            if not valid:
-                return
-            phi, y = self._phi[slot], self._y[slot]
+            # The slot holds the sample delay_s old: fit it, then overwrite it.
+            fit = self._k > self.delay and bool(self._valid[slot])
+            if fit:
+                self._fit(self._dq[slot], self._y[slot])
+            self._dq[slot] = dq
+            self._y[slot] = z
+            self._valid[slot] = valid
+        elif valid:
+            self._fit(np.asarray(dq, dtype=float), np.asarray(z, dtype=float))
+
+    def _fit(self, dq: np.ndarray, y: np.ndarray) -> None:
+        """One RLS step per joint, written out for the symmetric 2 x 2 covariance."""
         # Per joint: K = P phi / (lam + phi' P phi); theta += K (y - phi' theta);
-        # P = (P - K phi' P) / lam.
-        p_phi = np.einsum("ijk,ik->ij", self.cov, phi)
-        denom = self.lam + np.einsum("ij,ij->i", phi, p_phi)
-        gain = p_phi / denom[:, None]
-        err = y - np.einsum("ij,ij->i", phi, self.theta)
-        self.theta = self.theta + gain * err[:, None]
-        cov = (self.cov - np.einsum("ij,ik->ijk", gain, p_phi)) / self.lam
+        # P = (P - K phi' P) / lam, with phi = [s, v] = [sign(dq), dq].
+        s, v = np.sign(dq), dq
+        th, lam = self.theta, self.lam
+        p00, p01, p11 = self._p00, self._p01, self._p11
+        q0 = p00 * s + p01 * v                       # P phi
+        q1 = p01 * s + p11 * v
+        denom = lam + (s * q0 + v * q1)
+        g0, g1 = q0 / denom, q1 / denom
+        err = y - (s * th[:, 0] + v * th[:, 1])
+        th[:, 0] += g0 * err
+        th[:, 1] += g1 * err
+        n00 = (p00 - g0 * q0) / lam
+        n01 = (p01 - g0 * q1) / lam
+        n11 = (p11 - g1 * q1) / lam
         # Forgetting inflates P along directions the motion does not excite; never let
         # the fit be less certain than the prior (P scaled back, staying positive).
-        scale = np.maximum(1.0, np.max(np.diagonal(cov, axis1=1, axis2=2), axis=1) / self._p0)
-        self.cov = cov / scale[:, None, None]
+        scale = np.maximum(1.0, np.maximum(n00, n11) / self._p0)
+        self._p00, self._p01, self._p11 = n00 / scale, n01 / scale, n11 / scale

@@ -186,16 +186,18 @@ class SuperTwistingObserver:
         dt = self.dt
         e_o = y - self.x1
         b = input_map
+        # sig^(2/3)(x) = c |c| with c = cbrt(x); sig^(1/2)(x) = sqrt|x| sign(x).
         if output_map is not None and b is not None:
-            e_m = output_map @ e_o                     # momentum-like error (N m s^2)
-            w_m = self.a1 * np.abs(e_m) ** (2.0 / 3.0) * np.sign(e_m)      # N m s
+            c = np.cbrt(output_map @ e_o)              # of the momentum-like error
+            w_m = self.a1 * c * np.abs(c)              # N m s
+            sign_w = np.sign(c)
             w = b @ w_m
-            inj2 = b @ (self.a2 * np.sqrt(np.abs(w_m)) * np.sign(w_m))
-            sign_w = np.sign(w_m)
+            inj2 = b @ (self.a2 * np.sqrt(np.abs(w_m)) * sign_w)
         else:
-            w = self.a1 * np.abs(e_o) ** (2.0 / 3.0) * np.sign(e_o)
-            inj2 = self.a2 * np.sqrt(np.abs(w)) * np.sign(w)
-            sign_w = np.sign(w)
+            c = np.cbrt(e_o)
+            w = self.a1 * c * np.abs(c)
+            sign_w = np.sign(c)
+            inj2 = self.a2 * np.sqrt(np.abs(w)) * sign_w
         a3 = self.a3 if input_rate is None else input_rate
         inj3 = a3 * sign_w
         if self.discretisation == "semi_implicit":
@@ -206,10 +208,12 @@ class SuperTwistingObserver:
         else:
             x2_old, z_old = self.x2, self.z
             bz = z_old if b is None else b @ z_old
-            self.x1 = self.x1 + dt * (x2_old + w)
+            fbz = f + bz
             if self.discretisation == "taylor":
-                self.x1 = self.x1 + 0.5 * dt * dt * (f + bz)
-            self.x2 = x2_old + dt * (f + inj2 + bz)
+                self.x1 = self.x1 + dt * (x2_old + w) + (0.5 * dt * dt) * fbz
+            else:
+                self.x1 = self.x1 + dt * (x2_old + w)
+            self.x2 = x2_old + dt * (fbz + inj2)
             self.z = z_old + dt * inj3
-        self.f_last = np.asarray(f, dtype=float).copy()
+        self.f_last = np.array(f, dtype=float)
         self._bz = bz
