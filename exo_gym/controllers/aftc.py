@@ -97,7 +97,9 @@ try:
     def _inv(m: np.ndarray) -> np.ndarray:
         return _umath_linalg.inv(m, signature="d->d")
 except (ImportError, AttributeError):                  # pragma: no cover
-    _inv = np.linalg.inv
+
+    def _inv(m: np.ndarray) -> np.ndarray:
+        return np.linalg.inv(m)
 
 
 @document
