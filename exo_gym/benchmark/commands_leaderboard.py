@@ -106,11 +106,12 @@ def provenance(args: argparse.Namespace, suite: str, seeds: list[int],
     }
 
 
-def policy_source(name: str) -> str:
+def policy_source(name: str, params: dict[str, Any] | None = None) -> str:
     """Where a policy's parameters come from, for the leaderboard's provenance.
 
-    Controllers: the shipped parameter file and how it was tuned (or code defaults);
-    SB3 agents: algorithm and training budget from the agent's ``training.json``.
+    Controllers: the shipped parameter file and how it was tuned (or code defaults, also
+    when ``params`` holds ``params_path=False``); SB3 agents: algorithm and training
+    budget from the agent's ``training.json``.
     """
     import json
     from pathlib import Path
@@ -133,6 +134,8 @@ def policy_source(name: str) -> str:
     from exo_gym import controllers
     from exo_gym.controllers.params import params_dir, read_param_file
 
+    if params is not None and params.get("params_path") is False:
+        return "code defaults (shipped parameter file not read, default waist)"
     fname = controllers.param_file_name(name.split("?")[0])
     path = params_dir() / f"{fname}.yaml"
     if not path.exists():
@@ -178,7 +181,7 @@ def run(args: argparse.Namespace) -> int:
     scenario_names = sorted(df["scenario"].unique()) if len(df) else []
     prov = provenance(args, args.suite, seeds, [p.label for p in policies], scenario_names)
     for p in policies:
-        prov[f"parameters of {p.label}"] = policy_source(p.name)
+        prov[f"parameters of {p.label}"] = policy_source(p.name, p.params)
     out = Path(args.out)
     summary = write_leaderboard(df, out, prov, n_resamples=args.resamples,
                                 seed=args.bootstrap_seed)

@@ -102,6 +102,8 @@ def policy_env_kwargs(spec: PolicySpec) -> dict[str, Any]:
     """
     if spec.name.startswith(SB3_PREFIX) or ":" in spec.name:
         return {}
+    if spec.params.get("params_path") is False:
+        return {}  # the code defaults: no shipped parameter file, no tuned waist
     from exo_gym import controllers
 
     try:

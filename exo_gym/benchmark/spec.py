@@ -70,7 +70,8 @@ class PolicySpec:
     params : dict
         Keyword arguments of the factory; part of the episode key via :attr:`param_hash`.
     label : str, optional
-        Display name in tables (default: ``name``, with a short hash if params are set).
+        Display name in tables (default: ``name``, with a short hash if params are set;
+        ``name[defaults]`` for ``params_path=false``, a controller on its code defaults).
     """
 
     name: str
@@ -82,7 +83,10 @@ class PolicySpec:
             raise ValueError(f"PolicySpec name must be a non-empty str, got {self.name!r}")
         canonical_json(self.params)  # fail early on an unhashable parameter
         if not self.label:
-            label = self.name if not self.params else f"{self.name}[{self.param_hash[:6]}]"
+            if self.params == {"params_path": False}:
+                label = f"{self.name}[defaults]"
+            else:
+                label = self.name if not self.params else f"{self.name}[{self.param_hash[:6]}]"
             object.__setattr__(self, "label", label)
 
     @property

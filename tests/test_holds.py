@@ -1,0 +1,65 @@
+"""Posture holds on the contact ground, the integral leak safeguard, code-default specs."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import exo_gym  # noqa: F401
+from exo_gym import controllers
+from exo_gym.benchmark import holds
+from exo_gym.benchmark.episode import policy_env_kwargs
+from exo_gym.benchmark.spec import PolicySpec
+
+
+@pytest.mark.parametrize("which", ["single right", "single left"])
+def test_model_exact_single_support_hold_is_stable(which: str) -> None:
+    """On one flat foot the pinned model is the plant: moderate computed-torque gains hold
+    the posture and reject a torque pulse; the foot carries the whole weight."""
+    r = holds.hold("ctc", which, defaults=True)
+    assert r["stable"]
+    assert r["error_deg"] < 0.1
+    f = r["foot_force_n"]
+    loaded = 0 if which.endswith("right") else 1
+    assert f[1 - loaded] == 0.0 and f[loaded] > 900.0
+
+
+def test_hold_rejects_unknown_posture() -> None:
+    with pytest.raises(ValueError, match="which"):
+        holds.hold("ctc", "handstand")
+
+
+@pytest.mark.parametrize("leak", [0.0, 5.0])
+def test_integral_leak_bounds_the_switching_integral(leak: float) -> None:
+    """With sign(v3) held at +1 (a blocked motion), U_as ramps at (A^ + xi) without a leak
+    and settles at the fixed point dt (A^ + xi) f / (1 - f), f = exp(-leak dt), with one."""
+    env = gym.make("ExoFault-v0", duration=1.0)
+    pol = controllers.make("pftc", env, params_path=False, integral_leak=leak, delta=1e12)
+    pol.reset(seed=0)
+    pol.v3 = np.ones(7)
+    dt = pol.dt
+    n = 5000
+    for _ in range(n):
+        pol._integrate(np.zeros(7))
+    rate = pol.a_hat + pol._xi
+    if leak == 0.0:
+        assert pol.u_as == pytest.approx(n * dt * rate, rel=1e-6)
+    else:
+        f = np.exp(-leak * dt)
+        assert pol.u_as == pytest.approx(dt * rate * f / (1.0 - f), rel=1e-6)
+        assert np.all(pol.u_as < rate / leak)
+
+
+def test_integral_leak_is_validated() -> None:
+    env = gym.make("ExoFault-v0", duration=1.0)
+    with pytest.raises(ValueError, match="integral_leak"):
+        controllers.make("pftc", env, params_path=False, integral_leak=-1.0)
+
+
+def test_code_default_spec_has_its_own_label_and_no_tuned_waist() -> None:
+    spec = PolicySpec.parse("ctc?params_path=false")
+    assert spec.params == {"params_path": False}
+    assert spec.label == "ctc[defaults]"
+    assert policy_env_kwargs(spec) == {}
+    assert "waist_profile" in policy_env_kwargs(PolicySpec.parse("ctc"))
