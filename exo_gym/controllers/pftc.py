@@ -33,6 +33,8 @@ Implementation notes (each a named parameter):
   velocities through a heel-strike impact map. The finite-difference acceleration skips
   the one sample that straddles the jump, and A^ is not adapted for ``switch_freeze_s``
   after the stance flag changes (the jump in e' makes v3 spike, and A^ never decreases).
+* ``integral_leak``: off by default; bounds the wind-up of S1 and U_as on a motion a
+  constraint the model does not know blocks (double support on a real floor).
 * ``anti_windup``: the env clips the torque to +-torque_limits; while joint i is
   saturated its integral states (S1, int(xi3 v3 + v2), U_as, A^) are frozen, since
   integrating an error the actuator cannot act on only winds them up.
@@ -121,6 +123,15 @@ class PFTCParams(ParamsBase):
     sigma: Any = field(default=0.0, metadata=spec(
         unit="1/s", per_joint=True, ge=0.0,
         doc="sigma-modification leakage of A^ towards a_hat0 (0 = paper's law)"))
+    integral_leak: Any = field(default=0.0, metadata=spec(
+        unit="1/s", per_joint=True, ge=0.0,
+        doc="leakage of the integral states S1 and U_as towards zero, "
+            "x' = (law) - integral_leak x (0 = paper's law). Safeguard against wind-up "
+            "on motions a constraint unknown to the model blocks: in double support on a "
+            "real floor the non-stance leg is held by the ground, its sliding variables "
+            "cannot reach zero and U_as, the integral of (A^ + xi) sign(v3), ramps without "
+            "bound (see exo_gym.benchmark.holds); a leak bounds |U_as| by "
+            "(A^ + xi) / integral_leak"))
     anti_windup: bool = field(default=True, metadata=spec(
         unit="-", choices=(True, False),
         doc="freeze a joint's integral states while its torque saturates"))
@@ -178,6 +189,9 @@ class PFTC(Controller):
         self._has_dead_zone = bool(np.any(self._dead_zone > 0.0))
         self._has_sigma = bool(np.any(self._sigma > 0.0))
         self._freeze_steps = round(p.switch_freeze_s / self.dt)
+        leak = p.vec("integral_leak")
+        self._has_leak = bool(np.any(leak > 0.0))
+        self._leak_factor = np.exp(-leak * self.dt)
 
     def _reset_state(self) -> None:
         z = np.zeros(N_JOINTS)
@@ -263,6 +277,9 @@ class PFTC(Controller):
         self.i3 = self.i3 + d_i3
         self.u_as = self.u_as + d_uas
         self.a_hat = self.a_hat + d_a
+        if self._has_leak:
+            self.s1 = self.s1 * self._leak_factor
+            self.u_as = self.u_as * self._leak_factor
 
     def lyapunov(self) -> float:
         """Back-stepping part of V, (v1^2 + v2^2 + v3^2)/2, summed over joints."""
