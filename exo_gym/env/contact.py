@@ -87,10 +87,15 @@ class ContactPhysics:
         Thresholds of the stance choice.
     harness : Harness, optional
         Pelvis support (off by default).
+    settle_s : float
+        At reset, time (s) the body is let sink into the floor with its joints held,
+        so the episode starts with the contact loaded (0 places the soles exactly on
+        the floor, unloaded).
     """
 
     def __init__(self, model: mujoco.MjModel, n_substeps: int,
-                 stance_rule: StanceRule | None = None, harness: Harness | None = None) -> None:
+                 stance_rule: StanceRule | None = None, harness: Harness | None = None,
+                 settle_s: float = 0.1) -> None:
         self.model = model
         self.data = mujoco.MjData(model)
         c = Chain(model, "right")
@@ -99,6 +104,7 @@ class ContactPhysics:
         self.datas = {"right": self.data, "left": self.data}
         self.n_substeps = int(n_substeps)
         self.dt = float(model.opt.timestep) * self.n_substeps
+        self.settle_s = float(settle_s)
         self.rule = stance_rule or StanceRule()
         self.harness = harness or Harness()
         self.stance: Side = "right"
@@ -156,6 +162,8 @@ class ContactPhysics:
             rhs = -J[:, self.chain.dadr] @ dq
             d.qvel[self.base_dadr] = np.linalg.solve(J[:, self.base_dadr], rhs)
         d.qpos[self.base_qadr[0]] += stance_x
+        if self.settle_s > 0.0:
+            self._settle(q, d.qvel[self.base_dadr].copy(), dq)
         mujoco.mj_forward(m, d)
         mujoco.mj_rnePostConstraint(m, d)
         self.stance = stance
@@ -163,6 +171,30 @@ class ContactPhysics:
         self.landing[:] = np.nan
         self.harness_force_n = 0.0
         self._read_contacts()
+
+    def _settle(self, q: np.ndarray, base_vel: np.ndarray, dq: np.ndarray) -> None:
+        """Let the body sink vertically into the floor to its static contact load.
+
+        Placed with the soles exactly on the floor, the body carries no contact force and
+        would drop into the floor at the first step (an impact of the whole weight).
+        With the joint angles, the base x and the base pitch held, only the vertical
+        base coordinate moves: the body sinks onto the soft contact and the contact's
+        damping brings it to rest within ``settle_s``. Velocities are then restored. The
+        pose changes by the static penetration alone (a fraction of a millimetre).
+        """
+        m, d, c = self.model, self.data, self.chain
+        hold_q = np.concatenate([c.qadr, self.base_qadr[[0, 2]]])
+        hold_v = np.concatenate([c.dadr, self.base_dadr[[0, 2]]])
+        held = d.qpos[hold_q].copy()
+        d.qvel[:] = 0.0
+        for _ in range(round(self.settle_s / float(m.opt.timestep))):
+            mujoco.mj_step(m, d)
+            d.qpos[hold_q] = held
+            d.qvel[hold_v] = 0.0
+        d.qvel[c.dadr] = dq
+        d.qvel[self.base_dadr] = base_vel
+        d.qacc_warmstart[:] = 0.0
+        d.time = 0.0
 
     def q(self) -> np.ndarray:
         """True joint positions (rad), shape (7,), a copy."""
