@@ -33,11 +33,15 @@ lint: $(STAMP)
 leaderboard: $(STAMP)
 	MUJOCO_GL=egl $(VENV)/bin/exo-gym leaderboard --suite paper --seeds 5 $(POLICIES) --out results
 
-# The contact ground: model-based controllers only (the RL agents were trained on ExoFault-v0).
+# The contact ground: model-based controllers only (the RL agents were trained on ExoFault-v0),
+# each with its shipped (pinned-tuned) set and with its code defaults; then the posture holds.
+CONTACT_POLICIES := --policy ctc --policy smc --policy smc_oracle --policy pftc --policy aftc \
+	--policy 'ctc?params_path=false' --policy 'smc?params_path=false' \
+	--policy 'pftc?params_path=false' --policy 'aftc?params_path=false'
 leaderboard-contact: $(STAMP)
 	MUJOCO_GL=egl $(VENV)/bin/exo-gym leaderboard --suite contact --env-id ExoFaultContact-v0 \
-	  --duration 20 --seeds 5 --policy ctc --policy smc --policy smc_oracle --policy pftc \
-	  --policy aftc --out results/contact
+	  --duration 20 --seeds 5 $(CONTACT_POLICIES) --out results/contact
+	$(VENV)/bin/python -m exo_gym.benchmark.holds --out results/contact/holds.md --no-progress
 
 perf: $(STAMP)
 	MUJOCO_GL=egl $(VENV)/bin/exo-gym perf --out results --repeats 3 --episodes 16 --episode-s 4
