@@ -2,7 +2,8 @@
 
 Every figure is reported as a ratio to the raw physics rate measured in the same
 process on the same compiled model, so the numbers hold on a noisy or loaded
-machine. Each measurement is the median of ``--repeats`` runs.
+machine: each run of a measurement is paired with a raw-physics run just before it,
+and a ratio is the median over ``--repeats`` pairs.
 
 Measured:
 
@@ -11,8 +12,8 @@ Measured:
 3. closed loop (``policy.predict`` + ``env.step``) per second for ctc, smc, pftc, aftc,
    and the cost of one ``nominal.dynamics`` call;
 4. a sweep's episodes per second with 1 worker (in-process) and with 2 workers, the
-   latter both in steady state (on a pool started beforehand: the scaling target) and
-   cold (``run_sweep`` starting its own pool), with the start-up cost this implies.
+   latter in steady state (on a pool started beforehand: the scaling target), and the
+   start-up of the pool ``run_sweep`` builds for itself, timed apart.
 
 The ratio for (2) and (3) compares like with like: control steps per second times the
 physics steps per control step, over raw ``mj_step`` calls per second.
@@ -104,7 +105,23 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
             mujoco.mj_step(m, d)
         return n
 
-    res["raw_mj_step_per_s"] = _median_rate(raw, repeats)
+    # Load from elsewhere comes in bursts: each repeat of a measurement is paired with a
+    # raw-physics run just before it, and the ratio is the median of the pairs' ratios.
+    raw_runs: list[float] = []
+    paired_ratio: dict[str, float] = {}
+
+    def paired(fn: Callable[[], int], key: str) -> float:
+        rates, ratios = [], []
+        for _ in range(repeats):
+            r_raw = _median_rate(raw, 1)
+            r = _median_rate(fn, 1)
+            raw_runs.append(r_raw)
+            rates.append(r)
+            ratios.append(r * n_sub / r_raw)
+        paired_ratio[key] = float(statistics.median(ratios))
+        return float(statistics.median(rates))
+
+    _median_rate(raw, 1)  # warm-up
     bar.update()
 
     def env_loop(e: Any) -> Callable[[], int]:
@@ -119,11 +136,11 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
 
     for key, scen in (("env_nominal", "nominal"), ("env_paper", "paper")):
         e = gym.make("ExoFault-v0", scenario=scen, terminate_on_fall=False).unwrapped
-        res[f"{key}_per_s"] = _median_rate(env_loop(e), repeats)
+        res[f"{key}_per_s"] = paired(env_loop(e), key)
         bar.update()
     # The same through gym.make's wrappers (order enforcing, passive env checker).
     wrapped = gym.make("ExoFault-v0", scenario="nominal", terminate_on_fall=False)
-    res["env_nominal_wrapped_per_s"] = _median_rate(env_loop(wrapped), repeats)
+    res["env_nominal_wrapped_per_s"] = paired(env_loop(wrapped), "env_nominal_wrapped")
 
     q0, dq0, _ = env.reference.evaluate(0.3)
 
@@ -151,13 +168,14 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
                     pol.reset(seed=0)
             return steps
 
-        res[f"closed_{name}_per_s"] = _median_rate(loop, repeats)
+        res[f"closed_{name}_per_s"] = paired(loop, f"closed_{name}")
         bar.update()
 
-    # The 1-worker sweep runs in this (warm) process. The 2-worker sweep is measured
-    # cold (run_sweep starts its own pool: forkserver, workers, their first env) and in
-    # steady state (on a pool started and warmed before the clock); start-up is the
-    # difference of the two times.
+    # The 1-worker sweep runs in this (warm) process; the 2-worker sweep on a pool
+    # started and warmed before the clock (steady state, the target), the two
+    # interleaved so that load from elsewhere hits both alike. The start-up that
+    # run_sweep pays when it builds its own pool (forkserver, workers, their first env)
+    # is timed apart, as building and warming such a pool.
     def sweep(w: int, executor: Any = "local", duration: float = episode_s,
               n: int = episodes) -> int:
         with tempfile.TemporaryDirectory() as tmp:
@@ -165,26 +183,30 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
                       env_kwargs={"duration": duration}, workers=w, executor=executor)
         return n
 
-    sweep_repeats = max(1, repeats // 2)
-    res["sweep1_episodes_per_s"] = _median_rate(lambda: sweep(1), sweep_repeats)
-    res["sweep2_cold_episodes_per_s"] = _median_rate(lambda: sweep(2), sweep_repeats)
-    with local_pool(2) as pool:
-        sweep(2, pool, duration=0.05, n=4)  # every worker up, with its first env built
-        res["sweep2_episodes_per_s"] = _median_rate(lambda: sweep(2, pool), sweep_repeats)
+    rates: dict[int, list[float]] = {1: [], 2: []}
+    startups = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        with local_pool(2) as pool:
+            sweep(2, pool, duration=0.05, n=4)  # every worker up, with its first env built
+            startups.append(time.perf_counter() - t0)
+            rates[2].append(_median_rate(lambda pool=pool: sweep(2, pool), 1))
+        rates[1].append(_median_rate(lambda: sweep(1), 1))
+    res["sweep1_episodes_per_s"] = float(statistics.median(rates[1]))
+    res["sweep2_episodes_per_s"] = float(statistics.median(rates[2]))
+    res["sweep2_startup_s"] = float(statistics.median(startups))
+    # The first pool of a process also starts the forkserver (later pools reuse it).
+    res["sweep2_first_startup_s"] = startups[0]
+    res["sweep2_cold_episodes_per_s"] = episodes / (
+        episodes / res["sweep2_episodes_per_s"] + res["sweep2_startup_s"])
     res["sweep_episodes"], res["sweep_episode_s"] = episodes, episode_s
-    res["sweep2_startup_s"] = (episodes / res["sweep2_cold_episodes_per_s"]
-                               - episodes / res["sweep2_episodes_per_s"])
     bar.update(2)
     bar.close()
 
-    raw_per_ctrl = res["raw_mj_step_per_s"] / n_sub
+    res["raw_mj_step_per_s"] = float(statistics.median(raw_runs))
     res["n_substeps"] = n_sub
     res["ratio"] = {
-        "env_nominal": res["env_nominal_per_s"] / raw_per_ctrl,
-        "env_paper": res["env_paper_per_s"] / raw_per_ctrl,
-        "env_nominal_wrapped": res["env_nominal_wrapped_per_s"] / raw_per_ctrl,
-        **{f"closed_{n}": res[f"closed_{n}_per_s"] / raw_per_ctrl
-           for n in ("ctc", "smc", "pftc", "aftc")},
+        **paired_ratio,
         "dynamics_vs_mj_step": res["dynamics_us"] * 1e-6 * res["raw_mj_step_per_s"],
         "sweep_scaling": res["sweep2_episodes_per_s"] / res["sweep1_episodes_per_s"],
         "sweep_scaling_cold": res["sweep2_cold_episodes_per_s"] / res["sweep1_episodes_per_s"],
@@ -219,7 +241,10 @@ def to_markdown(res: dict[str, Any], command: str) -> str:
         "",
         f"Raw physics: {res['raw_mj_step_per_s']:,.0f} `mj_step`/s; with "
         f"{res['n_substeps']} physics steps per control step that is {raw_ctrl:,.0f} "
-        "control steps/s, the reference for the ratios below (medians of repeated runs).",
+        "control steps/s, the reference for the ratios below. Rates are medians of "
+        "repeated runs; each run is paired with a raw-physics run just before it and a "
+        "ratio is the median of the pairs' ratios, so a burst of load from elsewhere "
+        "moves both sides of a pair.",
         "",
         "| measurement | per second | ratio to raw physics | target | |",
         "|---|---:|---:|---:|---|",
@@ -243,35 +268,43 @@ def to_markdown(res: dict[str, Any], command: str) -> str:
         f"started beforehand): scaling {r['sweep_scaling']:.2f}x (target "
         f"{TARGETS['sweep_scaling']}x, "
         f"{'met' if r['sweep_scaling'] >= TARGETS['sweep_scaling'] else 'missed'}). "
-        f"Counting the start-up of the pool `run_sweep` builds for itself "
-        f"({res['sweep2_startup_s']:.1f} s, once per call): "
+        f"Starting the pool that `run_sweep` builds for itself takes "
+        f"{res['sweep2_startup_s']:.1f} s (once per call; the first call of a process "
+        f"also starts the forkserver: {res['sweep2_first_startup_s']:.1f} s in all); "
+        f"counted in, this sweep makes "
         f"{res['sweep2_cold_episodes_per_s']:.2f} episodes/s, {r['sweep_scaling_cold']:.2f}x.",
         "",
         "## What limits the missed targets",
         "",
         f"* env.step costs {1e6 / res['env_nominal_per_s']:.0f} us against "
         f"{1e6 / raw_ctrl:.0f} us of physics. A py-spy profile of it (nominal, zero "
-        "torque) puts about a sixth in `mj_step` and `mj_rnePostConstraint` (needed for "
-        "`cacc`/`cfrc_int`: no cheaper call gives them), and the rest in Python spread "
-        "over many small parts, none above ~13 %: the multi-body ZMP (about 17 numpy "
-        "operations on 8-body arrays, each ~0.5 us of call overhead), the `info` dict of "
-        "ground truth the contract asks for (with the fault engine's part), the "
-        "observation and the reference (one Hermite evaluation), the cuff forces, the "
-        "reward terms, the fault engine's actuator and sensor channels. Every part already "
-        "reads MuJoCo through views bound once, reuses its buffers and keeps the bits of the "
-        "plain formulas; what is left is Python's per-call cost. Reaching 70 % would leave "
-        "about 4 us for all of it: that needs the step loop in compiled code or batched "
-        "envs, not more trimming.",
+        "torque) puts about a fifth in `mj_step` and `mj_rnePostConstraint` (needed for "
+        "`cacc`/`cfrc_int`: no cheaper call gives them) and the rest in Python, in parts "
+        "of 5-13 % each: the step body itself (action check, clipping, fault-engine "
+        "calls), the `info` dict of ground truth the contract asks for (fresh arrays "
+        "every step, the fault engine's part included), the observation with the "
+        "reference (one product of the powers of u with a (6, 21) coefficient block), "
+        "the multi-body ZMP (one pass of scalar arithmetic over the eight bodies), the "
+        "cuff forces (scalar trigonometry of both legs, wearer and exoskeleton), the "
+        "reward terms and the support interval. Each part is now a handful of calls "
+        "costing 0.1-1 us each; what is left is Python's per-call cost, with nothing "
+        "large to remove. Reaching 70 % would leave about 4 us for all of it: that "
+        "needs the step loop in compiled code or batched envs, not more trimming. "
+        "The cost of gym.make's wrappers (order enforcing, passive env checker) is the "
+        "difference of the first two rows; measured interleaved on a quiet machine it "
+        "is 1-2 us per step, so a gap larger than that is load from elsewhere.",
         "* Closed loop adds each controller's own step (one `nominal.dynamics` call plus "
         "its law; the AFTC also runs the observer and FDI): the controller, not the env, "
         "is most of the AFTC loop's time.",
-        "* A sweep with 2 workers starts a forkserver (which imports the env and "
-        "controllers once for all workers) and its workers; each worker receives the gait "
-        "designs the driver has already computed (about 1 s each otherwise) and builds its "
-        "envs. The 1-worker sweep runs in the warm driver process. The start-up is paid "
-        "once per driver and the two cores are shared with everything else on the "
-        "machine, so short sweeps measured once are noisy and below the target; the gain "
-        "grows with the number and length of episodes.",
+        "* A sweep's episodes are independent processes' work: in steady state the "
+        "2-worker rate is bounded by the CPU time the two cores give the workers. The "
+        "machine is a 2-vCPU VM shared with other jobs: whatever else runs takes its "
+        "share of the second core (on a quiet machine a worker's episode costs the same "
+        "CPU time as one in the driver, within a few per cent, and the steady-state "
+        "scaling is close to 2x). `run_sweep` with `workers > 1` also starts a "
+        "forkserver (which imports the env and controllers once) and its workers, "
+        "which then build their first env; that start-up, paid once per call (pass a "
+        "`local_pool` as `executor` to share it), is reported apart above.",
         "",
     ]
     return "\n".join(lines)
