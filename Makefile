@@ -44,7 +44,7 @@ leaderboard-contact: $(STAMP)
 	$(VENV)/bin/python -m exo_gym.benchmark.holds --out results/contact/holds.md --no-progress
 
 perf: $(STAMP)
-	MUJOCO_GL=egl $(VENV)/bin/exo-gym perf --out results --repeats 3 --episodes 16 --episode-s 4
+	MUJOCO_GL=egl $(VENV)/bin/exo-gym perf --out results --repeats 3 --episodes 32 --episode-s 4
 
 clean:
 	rm -rf build dist *.egg-info scratch
