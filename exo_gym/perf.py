@@ -22,6 +22,7 @@ physics steps per control step, over raw ``mj_step`` calls per second.
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import platform
 import statistics
@@ -190,7 +191,7 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
         with local_pool(2) as pool:
             sweep(2, pool, duration=0.05, n=4)  # every worker up, with its first env built
             startups.append(time.perf_counter() - t0)
-            rates[2].append(_median_rate(lambda pool=pool: sweep(2, pool), 1))
+            rates[2].append(_median_rate(functools.partial(sweep, 2, pool), 1))
         rates[1].append(_median_rate(lambda: sweep(1), 1))
     res["sweep1_episodes_per_s"] = float(statistics.median(rates[1]))
     res["sweep2_episodes_per_s"] = float(statistics.median(rates[2]))

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from exo_gym.joints import JOINT_NAMES, N_JOINTS
+from exo_gym.joints import JOINT_NAMES, N_JOINTS, Side
 
 HOLDS: tuple[str, ...] = ("single right", "single left", "double")
 ONE_LEG = {"right": np.deg2rad([3.0, 10.0, 15.0, 5.0, 30.0, 50.0, 5.0]),
@@ -65,6 +65,7 @@ def hold(policy: str, which: str, *, defaults: bool = True, duration_s: float = 
     """
     from exo_gym import controllers
     from exo_gym.env.contact_env import ExoFaultContactEnv
+    from exo_gym.env.exo_env import OBS_SIZE
 
     if which not in HOLDS:
         raise ValueError(f"which must be one of {HOLDS}, got {which!r}")
@@ -76,13 +77,14 @@ def hold(policy: str, which: str, *, defaults: bool = True, duration_s: float = 
     ph = env.physics
     if which == "double":
         q0 = env.reference.evaluate(DOUBLE_PHASE * env.reference.stride_time_s)[0]
-        stance, root = "left", "right"
+        stance: Side = "left"
+        root: Side = "right"
     else:
-        stance = root = which.split()[1]
+        stance = root = "right" if which.endswith("right") else "left"
         q0 = ONE_LEG[stance]
     ph.reset(q0, np.zeros(N_JOINTS), root)
     s = env.observation_structure
-    obs = np.zeros(env.observation_space.shape)
+    obs = np.zeros(OBS_SIZE)
     obs[s["q_ref"]] = q0
     obs[s["stance"]] = 1.0 if stance == "right" else 0.0
     ankle = JOINT_NAMES.index("ankle_r" if stance == "right" else "ankle_l")

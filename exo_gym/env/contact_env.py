@@ -33,7 +33,7 @@ from exo_gym.env.contact import ContactPhysics, Harness, StanceRule
 from exo_gym.env.exo_env import OBSERVATION_STRUCTURE, ExoFaultEnv
 from exo_gym.env.zmp import support_margin
 from exo_gym.gait.balance import Simbicon
-from exo_gym.joints import N_JOINTS
+from exo_gym.joints import N_JOINTS, Side
 from exo_gym.model.builder import JointParams
 from exo_gym.model.contact import ContactParams, compile_contact
 
@@ -44,6 +44,8 @@ class ExoFaultContactEnv(ExoFaultEnv):
     Keyword arguments: those of :class:`exo_gym.env.config.EnvConfig`; ``ground`` is
     forced to ``"contact"``.
     """
+
+    physics: ContactPhysics  # type: ignore[assignment]
 
     def __init__(self, **kwargs: Any) -> None:
         kwargs["ground"] = "contact"
@@ -65,7 +67,7 @@ class ExoFaultContactEnv(ExoFaultEnv):
                             contact=ContactParams(friction=cfg.foot_friction))
         return {"right": m, "left": m}, {}
 
-    def _new_physics(self, models: dict[str, mujoco.MjModel],
+    def _new_physics(self, models: dict[str, mujoco.MjModel],  # type: ignore[override]
                      floating: dict[str, mujoco.MjModel]) -> ContactPhysics:
         cfg = self.config
         b = self.body
@@ -88,7 +90,7 @@ class ExoFaultContactEnv(ExoFaultEnv):
         info["stance"] = st
         return obs, info
 
-    def scheduled_stance(self, t: float) -> str:
+    def scheduled_stance(self, t: float) -> Side:
         """The pinned foot the schedule asks for at ``t`` (s).
 
         The designed ZMP passes from the trailing to the leading foot during double
@@ -98,7 +100,7 @@ class ExoFaultContactEnv(ExoFaultEnv):
         """
         phase = self.reference.phase(t)
         half = (phase % 0.5) * 2.0
-        lead = "right" if phase < 0.5 else "left"
+        lead: Side = "right" if phase < 0.5 else "left"
         if half >= self.switch_half_phase:
             return lead
         return "left" if lead == "right" else "right"

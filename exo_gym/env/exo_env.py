@@ -68,7 +68,9 @@ class ExoFaultEnv(gym.Env):
     :data:`exo_gym.joints.JOINT_NAMES`, bounded by the torque limits.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 30}
+    # Gymnasium declares metadata on the instance; here it is one shared constant.
+    metadata: ClassVar[dict[str, Any]] = {  # type: ignore[misc]
+        "render_modes": ["rgb_array"], "render_fps": 30}
 
     def __init__(self, **kwargs: Any) -> None:
         cfg: EnvConfig = make_config(**kwargs)
