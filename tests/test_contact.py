@@ -25,9 +25,10 @@ G = 9.81
 ONE_LEG = np.deg2rad([3.0, 10.0, 15.0, 5.0, 30.0, 50.0, 5.0])
 
 
-def _walk(policy: str, duration: float, seed: int = 0, **kw: object) -> dict[str, np.ndarray]:
+def _walk(policy: str, duration: float, seed: int = 0, shipped: bool = True,
+          **kw: object) -> dict[str, np.ndarray]:
     env = gym.make("ExoFaultContact-v0", duration=duration, **kw)
-    pol = controllers.make(policy, env)
+    pol = controllers.make(policy, env, params_path=shipped)
     obs, info = env.reset(seed=seed)
     pol.reset(seed=seed)
     keys = ("time", "zmp", "zmp_cop", "zmp_margin", "stance_switched", "fell",
@@ -276,18 +277,20 @@ def test_harness_force_is_reported_in_info() -> None:
 
 
 @pytest.mark.slow
-def test_smc_walks_20_s_in_nominal() -> None:
-    w = _walk("smc", 20.0)
+def test_sliding_mode_on_code_defaults_walks_20_s_in_nominal() -> None:
+    """SMC's bounded switching torque tolerates the double-support reaction and the
+    contact compliance: 20 s, at least 16 strides, no fall."""
+    w = _walk("smc", 20.0, shipped=False)
     assert not w["fell"].any()
     assert w["time"][-1] == pytest.approx(20.0)
-    assert w["stance_switched"].sum() >= 32  # 16 strides
+    assert w["stance_switched"].sum() >= 32
 
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=False, reason=(
-    "measured: ctc, pftc and aftc fall within the first strides on the contact ground: "
-    "their pinned-stance model puts the whole load on one foot, and the load moves to the "
-    "leading foot in one step at the stance hand-over in double support"))
+    "measured (results/contact/leaderboard.md, 5 seeds): with the shipped sets ctc, pftc "
+    "and aftc fall at 1.9, 2.5-2.7 and 1.2-1.5 s in nominal, on code defaults pftc and aftc "
+    "at 1.6-1.7 s; see docs/contact.md (double-support hand-over, integral wind-up)"))
 @pytest.mark.parametrize("policy", ["ctc", "pftc", "aftc"])
 def test_model_based_controllers_walk_20_s_in_nominal(policy: str) -> None:
     w = _walk(policy, 20.0)
