@@ -134,19 +134,21 @@ def policy_source(name: str, params: dict[str, Any] | None = None) -> str:
     from exo_gym import controllers
     from exo_gym.controllers.params import params_dir, read_param_file
 
-    if params is not None and params.get("params_path") is False:
+    pp = params.get("params_path") if params is not None else None
+    if pp is False:
         return "code defaults (shipped parameter file not read, default waist)"
     fname = controllers.param_file_name(name.split("?")[0])
-    path = params_dir() / f"{fname}.yaml"
+    path = Path(pp) if isinstance(pp, str) else params_dir() / f"{fname}.yaml"
     if not path.exists():
         return "code defaults"
     _, prov = read_param_file(path)
     tuning = prov.get("tuning")
-    where = f"envs/params/{fname}.yaml"
+    where = str(pp) if isinstance(pp, str) else f"envs/params/{fname}.yaml"
     if not isinstance(tuning, dict):
         return f"{where} (untuned)"
     return (f"{where}: {tuning.get('sampler')} search, {tuning.get('trials')} trials on suite "
-            f"{tuning.get('suite')} (objective {tuning.get('objective', float('nan')):.3g}, "
+            f"{tuning.get('suite')} of {tuning.get('env_id', 'ExoFault-v0')} "
+            f"(objective {tuning.get('objective', float('nan')):.3g}, "
             f"defaults {tuning.get('default_objective', float('nan')):.3g}), "
             f"{tuning.get('date', '')}")
 

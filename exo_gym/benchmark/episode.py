@@ -102,9 +102,13 @@ def policy_env_kwargs(spec: PolicySpec) -> dict[str, Any]:
     """
     if spec.name.startswith(SB3_PREFIX) or ":" in spec.name:
         return {}
-    if spec.params.get("params_path") is False:
+    pp = spec.params.get("params_path")
+    if pp is False:
         return {}  # the code defaults: no shipped parameter file, no tuned waist
     from exo_gym import controllers
+
+    if isinstance(pp, str):
+        return controllers.env_overrides(spec.name, pp)
 
     try:
         return controllers.env_overrides(spec.name)

@@ -71,7 +71,8 @@ class PolicySpec:
         Keyword arguments of the factory; part of the episode key via :attr:`param_hash`.
     label : str, optional
         Display name in tables (default: ``name``, with a short hash if params are set;
-        ``name[defaults]`` for ``params_path=false``, a controller on its code defaults).
+        ``name[defaults]`` for ``params_path=false``, a controller on its code defaults;
+        ``name[dir]`` for ``params_path="<dir>/<name>.yaml"``, another parameter file).
     """
 
     name: str
@@ -83,8 +84,11 @@ class PolicySpec:
             raise ValueError(f"PolicySpec name must be a non-empty str, got {self.name!r}")
         canonical_json(self.params)  # fail early on an unhashable parameter
         if not self.label:
-            if self.params == {"params_path": False}:
+            pp = self.params.get("params_path") if len(self.params) == 1 else None
+            if pp is False:
                 label = f"{self.name}[defaults]"
+            elif isinstance(pp, str):
+                label = f"{self.name}[{Path(pp).parent.name}]"
             else:
                 label = self.name if not self.params else f"{self.name}[{self.param_hash[:6]}]"
             object.__setattr__(self, "label", label)

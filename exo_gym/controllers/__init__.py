@@ -83,7 +83,7 @@ def param_file_name(name: str) -> str:
     return str(getattr(controller_class(name), "param_file", name))
 
 
-def env_overrides(name: str) -> dict:
+def env_overrides(name: str, path: str | Path | None = None) -> dict:
     """Environment settings a controller's shipped parameter set comes with.
 
     A tuned set may carry the waist trajectory it was tuned with (``env:
@@ -94,6 +94,8 @@ def env_overrides(name: str) -> dict:
     ----------
     name : str
         Controller name.
+    path : str or Path, optional
+        Another parameter file than the shipped ``envs/params/<name>.yaml``.
 
     Returns
     -------
@@ -102,7 +104,7 @@ def env_overrides(name: str) -> dict:
     """
     from exo_gym.controllers.params import params_dir, read_param_file
 
-    path = params_dir() / f"{param_file_name(name)}.yaml"
+    path = Path(path) if path is not None else params_dir() / f"{param_file_name(name)}.yaml"
     if not path.exists():
         return {}
     _, provenance = read_param_file(path)

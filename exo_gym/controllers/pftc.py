@@ -131,7 +131,9 @@ class PFTCParams(ParamsBase):
             "real floor the non-stance leg is held by the ground, its sliding variables "
             "cannot reach zero and U_as, the integral of (A^ + xi) sign(v3), ramps without "
             "bound (see exo_gym.benchmark.holds); a leak bounds |U_as| by "
-            "(A^ + xi) / integral_leak"))
+            "(A^ + xi) / integral_leak. Searched by the tuner (added after the sets tuned "
+            "on ExoFault-v0, which keep 0)",
+        search=SearchDim(0.0, 20.0, per_joint=True)))
     anti_windup: bool = field(default=True, metadata=spec(
         unit="-", choices=(True, False),
         doc="freeze a joint's integral states while its torque saturates"))

@@ -327,6 +327,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="write the best trial to PARAMS_DIR/POLICY.yaml")
     parser.add_argument("--params-dir", default=None,
                         help="directory of parameter files (default: the package's envs/params)")
+    parser.add_argument("--env-id", default="ExoFault-v0",
+                        help="environment to tune on (default ExoFault-v0)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -349,6 +351,8 @@ def command_line(args: argparse.Namespace) -> str:
         parts.append("--write-params")
     if args.params_dir:
         parts += ["--params-dir", str(args.params_dir)]
+    if getattr(args, "env_id", "ExoFault-v0") != "ExoFault-v0":
+        parts += ["--env-id", args.env_id]
     return shlex.join(parts)
 
 
@@ -404,7 +408,8 @@ def run(args: argparse.Namespace) -> int:
     problem = TuningProblem(
         args.policy, select_episodes(args.suite, args.episodes_per_trial, args.scenario),
         {"duration": float(args.duration)}, args.grouping, float(args.waist_bound),
-        base_params=untuned_file_params(args.policy, args.params_dir))
+        base_params=untuned_file_params(args.policy, args.params_dir),
+        env_id=getattr(args, "env_id", "ExoFault-v0"))
     study = tune(problem, args.trials, sampler=args.sampler, seed=args.seed, storage=storage,
                  study_name=name, store_dir=out / "episodes" / name, workers=args.workers,
                  executor=args.executor, address=args.address, progress=not args.no_progress)

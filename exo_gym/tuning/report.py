@@ -133,6 +133,7 @@ def write_tuned_params(study: optuna.Study, command: str, params_dir: str | Path
             "suite": suite,
             "episodes": problem["episodes"],
             "env_kwargs": problem["env_kwargs"],
+            "env_id": problem.get("env_id", "ExoFault-v0"),
             "grouping": problem["grouping"],
             "untuned_from_file": sorted(problem.get("base_params") or {}),
             "waist_bound_rad": problem["waist_bound"],
