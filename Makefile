@@ -34,10 +34,15 @@ leaderboard: $(STAMP)
 	MUJOCO_GL=egl $(VENV)/bin/exo-gym leaderboard --suite paper --seeds 5 $(POLICIES) --out results
 
 # The contact ground: model-based controllers only (the RL agents were trained on ExoFault-v0),
-# each with its shipped (pinned-tuned) set and with its code defaults; then the posture holds.
+# each with its shipped (pinned-tuned) set, its code defaults and its set tuned on the contact
+# ground (envs/params/contact, same budget for each); then the posture holds.
 CONTACT_POLICIES := --policy ctc --policy smc --policy smc_oracle --policy pftc --policy aftc \
 	--policy 'ctc?params_path=false' --policy 'smc?params_path=false' \
-	--policy 'pftc?params_path=false' --policy 'aftc?params_path=false'
+	--policy 'pftc?params_path=false' --policy 'aftc?params_path=false' \
+	--policy 'ctc?params_path="envs/params/contact/ctc.yaml"' \
+	--policy 'smc?params_path="envs/params/contact/smc.yaml"' \
+	--policy 'pftc?params_path="envs/params/contact/pftc.yaml"' \
+	--policy 'aftc?params_path="envs/params/contact/aftc.yaml"'
 leaderboard-contact: $(STAMP)
 	MUJOCO_GL=egl $(VENV)/bin/exo-gym leaderboard --suite contact --env-id ExoFaultContact-v0 \
 	  --duration 20 --seeds 5 $(CONTACT_POLICIES) --out results/contact
