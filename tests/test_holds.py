@@ -63,3 +63,32 @@ def test_code_default_spec_has_its_own_label_and_no_tuned_waist() -> None:
     assert spec.label == "ctc[defaults]"
     assert policy_env_kwargs(spec) == {}
     assert "waist_profile" in policy_env_kwargs(PolicySpec.parse("ctc"))
+
+
+def test_parameter_file_spec_is_labelled_by_its_directory_and_brings_its_waist() -> None:
+    path = "envs/params/contact/smc.yaml"
+    spec = PolicySpec.parse(f'smc?params_path="{path}"')
+    assert spec.params == {"params_path": path}
+    assert spec.label == "smc[contact]"
+    assert policy_env_kwargs(spec) == controllers.env_overrides("smc", path)
+    env = gym.make("ExoFaultContact-v0", duration=0.1)
+    pol = controllers.make("smc", env, params_path=path)
+    from exo_gym.controllers.params import read_param_file
+
+    values, prov = read_param_file(path)
+    assert prov["tuning"]["env_id"] == "ExoFaultContact-v0"
+    for k, v in values.items():
+        assert np.allclose(pol.params.vec(k) if isinstance(v, list) else getattr(pol.params, k), v)
+
+
+def test_tune_command_line_names_the_env() -> None:
+    import argparse
+
+    from exo_gym.tuning.command import add_arguments, command_line
+
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    base = ["--policy", "ctc", "--trials", "2"]
+    assert "--env-id" not in command_line(parser.parse_args(base))
+    cmd = command_line(parser.parse_args([*base, "--env-id", "ExoFaultContact-v0"]))
+    assert "--env-id ExoFaultContact-v0" in cmd
