@@ -35,6 +35,8 @@ from typing import Any
 import numpy as np
 
 TARGETS = {"env_nominal": 0.70, "closed_aftc": 0.35, "sweep_scaling": 1.8}
+QUICK_TARGET_S = 120.0
+"""``make run`` (the quick leaderboard) target: under 2 minutes."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -45,6 +47,34 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--episodes", type=int, default=4, help="episodes per sweep measurement")
     parser.add_argument("--episode-s", type=float, default=2.0,
                         help="episode length (s) in the sweep measurement")
+    parser.add_argument("--no-quick", action="store_true",
+                        help="skip timing the quick leaderboard (make run's command)")
+
+
+def quick_leaderboard_command(out: str | Path, root: str | Path = ".") -> list[str]:
+    """``make run``'s leaderboard command (the model-based controllers and every committed
+    agent under ``root/baselines/agents``), writing to ``out``."""
+    import sys
+
+    cmd = [sys.executable, "-m", "exo_gym.cli", "leaderboard", "--suite", "paper", "--seeds",
+           "2", "--duration", "4", "--out", str(out), "--no-progress"]
+    for name in ("ctc", "smc", "smc_oracle", "pftc", "aftc"):
+        cmd += ["--policy", name]
+    for model in sorted(Path(root).glob("baselines/agents/*/model.zip")):
+        cmd += ["--policy", f"sb3:{model.as_posix()}"]
+    return cmd
+
+
+def time_quick_leaderboard(root: str | Path = ".") -> tuple[float, int]:
+    """Wall time (s) of the quick leaderboard from scratch and its policy count."""
+    import subprocess
+
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = quick_leaderboard_command(Path(tmp) / "quick", root)
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True, capture_output=True,
+                       env={**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")})
+        return time.perf_counter() - t0, cmd.count("--policy")
 
 
 def _median_rate(fn: Callable[[], int], repeats: int) -> float:
@@ -275,6 +305,11 @@ def to_markdown(res: dict[str, Any], command: str) -> str:
         f"counted in, this sweep makes "
         f"{res['sweep2_cold_episodes_per_s']:.2f} episodes/s, {r['sweep_scaling_cold']:.2f}x.",
         "",
+        *([f"Quick leaderboard (`make run`: paper suite, 2 seeds, 4 s episodes, "
+           f"{res['quick_policies']} policies, from an empty output directory): "
+           f"{res['quick_s']:.0f} s (target under {QUICK_TARGET_S:.0f} s, "
+           f"{'met' if res['quick_s'] < QUICK_TARGET_S else 'missed'}).", ""]
+          if "quick_s" in res else []),
         "## What limits the missed targets",
         "",
         f"* env.step costs {1e6 / res['env_nominal_per_s']:.0f} us against "
@@ -316,6 +351,8 @@ def run(args: argparse.Namespace) -> int:
     import sys
 
     res = measure(args.repeats, args.steps, args.episodes, args.episode_s)
+    if not args.no_quick:
+        res["quick_s"], res["quick_policies"] = time_quick_leaderboard()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     text = to_markdown(res, "exo-gym " + " ".join(sys.argv[1:]))

@@ -42,3 +42,23 @@ def test_wheel_installs_and_runs_outside_the_source_tree(tmp_path: Path) -> None
                          capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.startswith("ok")
+
+
+def test_perf_times_the_same_quick_leaderboard_as_make_run() -> None:
+    """`exo-gym perf` times `make run`'s command: same suite, seeds, duration, policies."""
+    import re
+    from pathlib import Path
+
+    from exo_gym.perf import quick_leaderboard_command
+
+    root = Path(__file__).resolve().parents[1]
+    make = (root / "Makefile").read_text()
+    run_line = next(line for line in make.splitlines() if "leaderboard --suite paper --seeds 2"
+                    in line)
+    cmd = " ".join(quick_leaderboard_command("out", root))
+    for opt in re.findall(r"--(?:suite|seeds|duration) \S+", run_line):
+        assert opt in cmd
+    for name in ("ctc", "smc", "smc_oracle", "pftc", "aftc"):
+        assert f"--policy {name} " in cmd + " "
+    for model in sorted(root.glob("baselines/agents/*/model.zip")):
+        assert f"sb3:{model.as_posix()}" in cmd
