@@ -52,11 +52,7 @@ def _walk(policy: str, duration: float, seed: int = 0, shipped: bool = True,
 
 
 def _foot_pitches(ph: ContactPhysics) -> tuple[float, float]:
-    out = []
-    for side in ("right", "left"):
-        xmat = ph.data.xmat[ph._foot[side]].reshape(3, 3)
-        out.append(float(np.arctan2(xmat[0, 2], xmat[0, 0])))
-    return out[0], out[1]
+    return ph.body_pitch(ph._foot["right"]), ph.body_pitch(ph._foot["left"])
 
 
 def _hold(ph: ContactPhysics, q0: np.ndarray, steps: int) -> None:

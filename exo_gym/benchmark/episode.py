@@ -102,7 +102,7 @@ def policy_env_kwargs(spec: PolicySpec) -> dict[str, Any]:
     """
     if spec.name.startswith(SB3_PREFIX) or ":" in spec.name:
         return {}
-    pp = spec.params.get("params_path")
+    pp = spec.params_path
     if pp is False:
         return {}  # the code defaults: no shipped parameter file, no tuned waist
     from exo_gym import controllers

@@ -84,7 +84,7 @@ class PolicySpec:
             raise ValueError(f"PolicySpec name must be a non-empty str, got {self.name!r}")
         canonical_json(self.params)  # fail early on an unhashable parameter
         if not self.label:
-            pp = self.params.get("params_path") if len(self.params) == 1 else None
+            pp = self.params_path if len(self.params) == 1 else True
             if pp is False:
                 label = f"{self.name}[defaults]"
             elif isinstance(pp, str):
@@ -92,6 +92,12 @@ class PolicySpec:
             else:
                 label = self.name if not self.params else f"{self.name}[{self.param_hash[:6]}]"
             object.__setattr__(self, "label", label)
+
+    @property
+    def params_path(self) -> bool | str:
+        """A controller's parameter source: True (its shipped file), False (its code
+        defaults) or the path of another parameter file (``params_path`` of ``make``)."""
+        return self.params.get("params_path", True)
 
     @property
     def param_hash(self) -> str:

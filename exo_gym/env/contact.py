@@ -4,14 +4,12 @@ Only this module steps the contact model (:mod:`exo_gym.model.contact`). It offe
 reader interface of :class:`exo_gym.env.physics.PinnedPhysics` (joint state, ZMP,
 support, CoM, clearance), computed from the contacts that actually exist.
 
-Stance (what ``obs["stance"]`` and ``nominal.dynamics`` use): the foot whose pinned
-dynamics describe the plant best. It passes to the other foot at that foot's
-touchdown: when its vertical ground reaction first exceeds ``touchdown_n`` after it
-had been unloaded (below ``liftoff_n``) since the last switch. During double support
-the stance foot is therefore the leading one that landed last, the convention of the
-pinned model and of the reference gait (stance switches at heel strike). If the stance
-foot leaves the ground while the other one carries load, stance passes to the loaded
-foot at once (a push-off that lifts the stance foot early).
+Stance (what ``obs["stance"]`` and ``nominal.dynamics`` use): the environment hands it
+over once per step on the gait's schedule (:meth:`ExoFaultContactEnv._update_stance`,
+when the leading foot is in contact); this module adds the lost-ground rule
+(:meth:`ContactPhysics.update_stance`): a stance foot that carries less than
+``contact_n`` while the other carries more than ``touchdown_n`` for ``lost_dwell_s``
+hands over to the loaded foot.
 
 Harness (optional, off by default): a spring-damper from a trolley moving with the
 pelvis to the pelvis, vertical only, pulling the pelvis towards ``harness_height_m``;
@@ -38,11 +36,13 @@ class StanceRule:
     Parameters
     ----------
     touchdown_n : float
-        Vertical reaction (N) at which a landing foot takes stance.
-    liftoff_n : float
-        Vertical reaction (N) below which a foot counts as unloaded (swinging).
+        Vertical reaction (N) above which the other foot counts as loaded.
     contact_n : float
-        Vertical reaction (N) above which a foot is in the support polygon.
+        Vertical reaction (N) above which a foot is in contact (and in the support
+        polygon); below it the stance foot has lost the ground.
+    lost_dwell_s : float
+        How long (s) the stance foot must have lost the ground to a loaded other foot
+        before stance passes to that foot.
     """
 
     touchdown_n: float = 50.0
@@ -122,6 +122,7 @@ class ContactPhysics:
         self._ankle_joint = {s: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT,
                                                   f"ankle_{s[0]}") for s in ("right", "left")}
         self._force6 = np.zeros(6)
+        self._vel6 = np.zeros(6)
         self.foot_force_n = np.zeros(2)
         """Vertical ground reaction (N) on the right and left foot, last step."""
         self.cop_x = float("nan")
@@ -147,9 +148,7 @@ class ContactPhysics:
         if stance == "left":
             # Re-express the pose so that the left foot is level at the origin.
             foot = self._foot["left"]
-            xmat = d.xmat[foot].reshape(3, 3)
-            pitch = float(np.arctan2(xmat[0, 2], xmat[0, 0]))
-            d.qpos[self.base_qadr[2]] = -pitch
+            d.qpos[self.base_qadr[2]] = -self.body_pitch(foot)
             mujoco.mj_kinematics(m, d)
             pos = d.site_xpos[self.chain.site_id["sole_l"]]
             d.qpos[self.base_qadr[0]] -= pos[0]
@@ -236,7 +235,7 @@ class ContactPhysics:
     def _apply_harness(self) -> None:
         h, d = self.harness, self.data
         z = d.site_xpos[self._hip_site, 2]
-        vel = np.zeros(6)
+        vel = self._vel6
         mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_SITE, self._hip_site, vel, 0)
         f = max(0.0, h.stiffness_n_m * (h.height_m - z) - h.damping_n_s_m * vel[5])
         self.harness_force_n = f
@@ -297,8 +296,7 @@ class ContactPhysics:
     def _record_landing(self, side: Side) -> None:
         d = self.data
         foot = self._foot[side]
-        xmat = d.xmat[foot].reshape(3, 3)
-        pitch = float(np.arctan2(xmat[0, 2], xmat[0, 0]))
+        pitch = self.body_pitch(foot)
         vel = np.zeros(6)
         mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_BODY, foot, vel, 0)
         sole = d.site_xpos[self.chain.site_id["sole_r" if side == "right" else "sole_l"]]
@@ -361,7 +359,11 @@ class ContactPhysics:
         """Hip joint height (m) above the floor."""
         return float(self.data.site_xpos[self._hip_site, 2])
 
+    def body_pitch(self, body: int) -> float:
+        """Pitch (rad) of a body in the world, about +y (a level foot or upright trunk: 0)."""
+        xmat = self.data.xmat[body]  # row-major 3x3: [0, 0] at 0, [0, 2] at 2
+        return float(np.arctan2(xmat[2], xmat[0]))
+
     def trunk_pitch(self) -> float:
         """Trunk pitch (rad) in the world, positive leaning forward (about +y)."""
-        xmat = self.data.xmat[self._trunk].reshape(3, 3)
-        return float(np.arctan2(xmat[0, 2], xmat[0, 0]))
+        return self.body_pitch(self._trunk)

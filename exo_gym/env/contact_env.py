@@ -5,8 +5,10 @@ Same scenarios, faults, metrics, observation, ``info`` and API as ``ExoFault-v0`
 
 * the plant has a planar floating base and box feet in frictional contact with the
   floor (:mod:`exo_gym.model.contact`), stepped by :class:`exo_gym.env.contact.ContactPhysics`;
-* stance (``obs["stance"]``, the foot of the pinned nominal model) follows the
-  contacts: it passes to a foot at its touchdown (see :mod:`exo_gym.env.contact`);
+* stance (``obs["stance"]``, the foot of the pinned nominal model) passes to the
+  leading foot once per step, when the designed ZMP crosses into it and that foot is in
+  contact, or to whichever foot holds the body when the stance foot has lost the ground
+  (:meth:`ExoFaultContactEnv._update_stance`, :mod:`exo_gym.env.contact`);
 * the ZMP is the multi-body formula and the centre of pressure of all foot contacts;
   the support interval spans the feet actually in contact;
 * a fall is real: the episode ends when the hip height drops below
@@ -52,7 +54,9 @@ class ExoFaultContactEnv(ExoFaultEnv):
         super().__init__(**kwargs)
         cfg = self.config
         self.balance = (Simbicon(self.reference, cd=cfg.simbicon_cd, cv=cfg.simbicon_cv,
-                                 torso_gain=cfg.simbicon_torso_gain)
+                                 torso_gain=cfg.simbicon_torso_gain,
+                                 nominal_models={s: c.model
+                                                 for s, c in self.nominal.chains.items()})
                         if cfg.balance == "simbicon" else None)
         self._offset = np.zeros(N_JOINTS)
         self._standing_hip_m = self.body.ankle_height_m + self.body.shank_m + self.body.thigh_m
@@ -135,13 +139,14 @@ class ExoFaultContactEnv(ExoFaultEnv):
         if self.balance is None:
             return
         ph = self.physics
+        q_ref, dq_ref, ddq_ref = self._ref_now
         off, doff = self.balance.offset(t, ph.stance, ph.com(), ph.com_velocity(),
-                                        ph.ankle_x(ph.stance), ph.trunk_pitch(), self.dt)
+                                        ph.ankle_x(ph.stance), ph.trunk_pitch(), self.dt,
+                                        reference=(q_ref, dq_ref))
         self._offset = off
         o, s = self._obs, OBSERVATION_STRUCTURE
         o[s["q_ref"]] += off
         o[s["dq_ref"]] += doff
-        q_ref, dq_ref, ddq_ref = self._ref_now
         self._ref_now = (q_ref + off, dq_ref + doff, ddq_ref)
 
     def _info(self, tau_cmd: np.ndarray, tau_del: np.ndarray, saturated: np.ndarray, *,

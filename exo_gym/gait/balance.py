@@ -124,8 +124,9 @@ class Simbicon:
         return (float(d.subtree_com[r, 0] - d.xpos[r, 0]), float(d.subtree_linvel[r, 0]))
 
     def offset(self, t: float, stance: Side, com: np.ndarray, com_vel: np.ndarray,
-               stance_ankle_x: float, trunk_pitch: float,
-               dt: float) -> tuple[np.ndarray, np.ndarray]:
+               stance_ankle_x: float, trunk_pitch: float, dt: float,
+               reference: tuple[np.ndarray, np.ndarray] | None = None
+               ) -> tuple[np.ndarray, np.ndarray]:
         """Advance the filter one control period and return the reference offsets.
 
         Parameters
@@ -142,6 +143,9 @@ class Simbicon:
             Trunk pitch in the world (rad, forward positive).
         dt : float
             Control period (s).
+        reference : (q_ref, dq_ref), optional
+            The designed reference at ``t`` (rad, rad/s; (7,) each) when the caller has
+            it already; evaluated here otherwise.
 
         Returns
         -------
@@ -150,7 +154,10 @@ class Simbicon:
         rate : ndarray, shape (7,)
             Added to ``dq_ref`` (rad/s).
         """
-        q_ref, dq_ref, _ = self.reference.evaluate(t)
+        if reference is None:
+            q_ref, dq_ref, _ = self.reference.evaluate(t)
+        else:
+            q_ref, dq_ref = reference
         swing: Side = "left" if stance == "right" else "right"
         i_st, i_sw = self._hip[stance], self._hip[swing]
         held = self._held
