@@ -253,7 +253,10 @@ def test_simbicon_offsets_vanish_on_the_reference_and_have_the_right_signs() -> 
 
 
 def test_simbicon_reference_offsets_reach_the_observation() -> None:
-    env = gym.make("ExoFaultContact-v0", duration=0.3, balance="simbicon")
+    # Pinned double support: the closed-chain reference of "shared" would move the legs
+    # in double support on top of the offsets.
+    env = gym.make("ExoFaultContact-v0", duration=0.3, balance="simbicon",
+                   double_support="pinned")
     obs, info = env.reset(seed=0)
     u = env.unwrapped
     sl = u.observation_structure["q_ref"]

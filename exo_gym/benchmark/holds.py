@@ -69,8 +69,10 @@ def hold(policy: str, which: str, *, defaults: bool = True, duration_s: float = 
 
     if which not in HOLDS:
         raise ValueError(f"which must be one of {HOLDS}, got {which!r}")
+    # The pinned model of the stance flag, as the hold fixes it (the shared-support
+    # model of double support follows the gait phase, which a hold does not have).
     env = ExoFaultContactEnv(scenario="nominal", duration=duration_s + 1.0,
-                             terminate_on_fall=False)
+                             terminate_on_fall=False, double_support="pinned")
     pol = controllers.make(policy, env, params_path=not defaults, **(params or {}))
     env.reset(seed=0)
     pol.reset(seed=0)

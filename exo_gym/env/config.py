@@ -16,6 +16,7 @@ from exo_gym.model.anthropometry import Subject
 
 GROUNDS = ("pinned", "contact")
 BALANCE = ("none", "simbicon")
+DOUBLE_SUPPORT = ("shared", "pinned")
 RENDER_MODES = (None, "rgb_array")
 
 
@@ -77,6 +78,12 @@ class EnvConfig:
     balance : str
         Contact ground only: ``"none"`` (the reference as designed) or ``"simbicon"``
         (the reference adapts online, :mod:`exo_gym.gait.balance`).
+    double_support : str
+        Contact ground only: the model of double support. ``"shared"`` (default): the
+        reference follows the closed chain of the actual feet and the nominal model
+        shares the support between the feet (:mod:`exo_gym.env.support`);
+        ``"pinned"``: the designed reference and the pinned model of one foot, handed
+        over in the middle of double support.
     simbicon_cd : float
         Swing-hip placement gain (rad/m) on the CoM position error, in [0, 5].
     simbicon_cv : float
@@ -117,6 +124,7 @@ class EnvConfig:
     fall_height_fraction: float = 0.75
     fall_trunk_pitch_deg: float = 45.0
     balance: str = "none"
+    double_support: str = "shared"
     simbicon_cd: float = 0.5
     simbicon_cv: float = 0.3
     simbicon_torso_gain: float = 1.0
@@ -219,6 +227,10 @@ def make_config(**kwargs: Any) -> EnvConfig:
         elif k == "balance":
             if v not in BALANCE:
                 raise ValueError(f"balance must be one of {BALANCE}, got {v!r}")
+            out[k] = v
+        elif k == "double_support":
+            if v not in DOUBLE_SUPPORT:
+                raise ValueError(f"double_support must be one of {DOUBLE_SUPPORT}, got {v!r}")
             out[k] = v
         elif k == "render_mode":
             if v not in RENDER_MODES:

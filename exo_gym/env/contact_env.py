@@ -5,10 +5,15 @@ Same scenarios, faults, metrics, observation, ``info`` and API as ``ExoFault-v0`
 
 * the plant has a planar floating base and box feet in frictional contact with the
   floor (:mod:`exo_gym.model.contact`), stepped by :class:`exo_gym.env.contact.ContactPhysics`;
+* double support (``double_support="shared"``, the default): from the leading foot's
+  touchdown to lift-off the reference follows the closed chain of the actual feet and
+  ``nominal.dynamics`` is the shared-support model (:mod:`exo_gym.env.support`);
+  ``"pinned"`` keeps the designed reference and one foot's pinned model;
 * stance (``obs["stance"]``, the foot of the pinned nominal model) passes to the
-  leading foot once per step, when the designed ZMP crosses into it and that foot is in
-  contact, or to whichever foot holds the body when the stance foot has lost the ground
-  (:meth:`ExoFaultContactEnv._update_stance`, :mod:`exo_gym.env.contact`);
+  leading foot once per step, when that foot's model takes over (shared: its designed
+  load share reaches :data:`STANCE_SHARE`; pinned: the designed ZMP crosses into it) and
+  that foot is in contact, or to whichever foot holds the body when the stance foot has
+  lost the ground (:meth:`ExoFaultContactEnv._update_stance`, :mod:`exo_gym.env.contact`);
 * the ZMP is the multi-body formula and the centre of pressure of all foot contacts;
   the support interval spans the feet actually in contact;
 * a fall is real: the episode ends when the hip height drops below
@@ -19,6 +24,9 @@ Same scenarios, faults, metrics, observation, ``info`` and API as ``ExoFault-v0`
   pelvis (off by default, and off in the leaderboard).
 
 Extra ``info`` keys: ``foot_force_n`` (vertical reaction on right and left foot, N),
+``support_share`` (the leading foot's modelled share of the support force in double
+support, 0 outside), ``support_blend`` (weight of the leading foot's pinned model in
+``nominal.dynamics``, 0 outside double support),
 ``in_contact`` (bool pair), ``pelvis_height_m``, ``trunk_pitch_rad``, ``base``
 (x, z, pitch of the floating base), ``harness_force_n``, ``balance_offset`` (rad, (7,),
 the balance adaptation added to the reference).
@@ -33,11 +41,29 @@ import numpy as np
 
 from exo_gym.env.contact import ContactPhysics, Harness, StanceRule
 from exo_gym.env.exo_env import OBSERVATION_STRUCTURE, ExoFaultEnv
+from exo_gym.env.support import (
+    EARLY_HALF_PHASE,
+    LIFTOFF_TAU_S,
+    TOUCHDOWN_TAU_S,
+    SharedSupportDynamics,
+    Support,
+    blend_weight,
+    close_reference,
+    share_table,
+    support_loads,
+)
 from exo_gym.env.zmp import support_margin
 from exo_gym.gait.balance import Simbicon
-from exo_gym.joints import N_JOINTS, Side
+from exo_gym.gait.design import DOUBLE
+from exo_gym.gait.pattern import Lengths
+from exo_gym.joints import N_JOINTS, Side, leg_indices, other_side
 from exo_gym.model.builder import JointParams
 from exo_gym.model.contact import ContactParams, compile_contact
+
+
+STANCE_SHARE = 0.95
+"""With ``double_support="shared"``: the leading foot's designed load share at which
+stance passes to it (its pinned model then has half the blend weight)."""
 
 
 class ExoFaultContactEnv(ExoFaultEnv):
@@ -61,7 +87,20 @@ class ExoFaultContactEnv(ExoFaultEnv):
         self._offset = np.zeros(N_JOINTS)
         self._standing_hip_m = self.body.ankle_height_m + self.body.shank_m + self.body.thigh_m
         self._fall_height_m = cfg.fall_height_fraction * self._standing_hip_m
-        self.switch_half_phase = _zmp_crossing(self.reference, self.body)
+        self.shared_support = cfg.double_support == "shared"
+        if self.shared_support:
+            old = self.nominal
+            self.nominal = SharedSupportDynamics({s: c.model for s, c in old.chains.items()},
+                                                 old.torque_limits, self.body.heel_m,
+                                                 self.body.toe_m)
+            self._share = share_table(self.reference)
+            self.switch_half_phase = float(
+                self._share.s[np.flatnonzero(self._share.alpha >= STANCE_SHARE)[0]])
+        else:
+            self.switch_half_phase = _zmp_crossing(self.reference, self.body)
+        b = self.body
+        self._lengths = Lengths(b.thigh_m, b.shank_m, b.ankle_height_m, b.heel_m, b.toe_m)
+        self._reset_support()
 
     # ------------------------------------------------------------ construction
     def _compile(self, body: Any, jp: JointParams) -> tuple[dict[str, mujoco.MjModel],
@@ -86,6 +125,7 @@ class ExoFaultContactEnv(ExoFaultEnv):
         self._offset = np.zeros(N_JOINTS)
         if self.balance is not None:
             self.balance.reset()
+        self._reset_support()
         obs, info = super().reset(seed=seed, options=options)
         st = self.scheduled_stance(0.0)
         self.physics.stance = st
@@ -97,10 +137,13 @@ class ExoFaultContactEnv(ExoFaultEnv):
     def scheduled_stance(self, t: float) -> Side:
         """The pinned foot the schedule asks for at ``t`` (s).
 
-        The designed ZMP passes from the trailing to the leading foot during double
-        support; the pinned model of a foot holds only while the ZMP is over that foot,
-        so stance passes when the designed ZMP reaches the middle of the overlap of the
-        trailing toe and the leading heel (half-phase :attr:`switch_half_phase`).
+        Stance passes to the leading foot at half-phase :attr:`switch_half_phase` of
+        double support. With ``double_support="shared"`` that is where the leading
+        foot's designed load share reaches :data:`STANCE_SHARE` (its pinned model then
+        carries half of the blended model). With ``"pinned"``: the designed ZMP passes
+        from the trailing to the leading foot, the pinned model of a foot holds only
+        while the ZMP is over that foot, so stance passes when the designed ZMP reaches
+        the middle of the overlap of the trailing toe and the leading heel.
         """
         phase = self.reference.phase(t)
         half = (phase % 0.5) * 2.0
@@ -136,18 +179,96 @@ class ExoFaultContactEnv(ExoFaultEnv):
 
     def _write_obs(self, q_meas: np.ndarray, t: float) -> None:
         super()._write_obs(q_meas, t)
-        if self.balance is None:
-            return
+        if self.balance is not None:
+            ph = self.physics
+            q_ref, dq_ref, ddq_ref = self._ref_now
+            off, doff = self.balance.offset(t, ph.stance, ph.com(), ph.com_velocity(),
+                                            ph.ankle_x(ph.stance), ph.trunk_pitch(), self.dt,
+                                            reference=(q_ref, dq_ref))
+            self._offset = off
+            o, s = self._obs, OBSERVATION_STRUCTURE
+            o[s["q_ref"]] += off
+            o[s["dq_ref"]] += doff
+            self._ref_now = (q_ref + off, dq_ref + doff, ddq_ref)
+        if self.shared_support:
+            self._double_support(t)
+
+    # ------------------------------------------------------------ double support
+    def _reset_support(self) -> None:
+        self._touch_w = 0.0
+        self._touched = False
+        self._lift: tuple[list[int], np.ndarray, np.ndarray, float] | None = None
+        self._support_share = 0.0
+        self._support_blend = 0.0
+        if isinstance(self.nominal, SharedSupportDynamics):
+            self.nominal.support = None
+
+    def _double_support(self, t: float) -> None:
+        """Closed-chain reference and shared-support model (:mod:`exo_gym.env.support`).
+
+        Double support runs from the designed heel strike (or a touchdown of the swing
+        foot up to :data:`EARLY_HALF_PHASE` before it) to the designed lift-off. The
+        leading leg's closed-chain reference and the support share fade in with
+        :data:`TOUCHDOWN_TAU_S` once that foot touches the floor; after lift-off the
+        trailing leg's correction fades out with :data:`LIFTOFF_TAU_S`.
+        """
         ph = self.physics
-        q_ref, dq_ref, ddq_ref = self._ref_now
-        off, doff = self.balance.offset(t, ph.stance, ph.com(), ph.com_velocity(),
-                                        ph.ankle_x(ph.stance), ph.trunk_pitch(), self.dt,
-                                        reference=(q_ref, dq_ref))
-        self._offset = off
-        o, s = self._obs, OBSERVATION_STRUCTURE
-        o[s["q_ref"]] += off
-        o[s["dq_ref"]] += doff
-        self._ref_now = (q_ref + off, dq_ref + doff, ddq_ref)
+        nominal = self.nominal
+        assert isinstance(nominal, SharedSupportDynamics)
+        phase = self.reference.phase(t)
+        s = (phase % 0.5) * 2.0
+        lead: Side = "right" if phase < 0.5 else "left"
+        in_ds = s < DOUBLE
+        on = ph.in_contact()
+        if not in_ds and s >= 1.0 - EARLY_HALF_PHASE:
+            nxt = other_side(lead)
+            if self._touched or on[0 if nxt == "right" else 1]:
+                lead, s, in_ds = nxt, 0.0, True
+        if not in_ds:
+            self._touched = False
+        elif on[0 if lead == "right" else 1]:
+            self._touched = True
+        w0 = self._touch_w
+        if in_ds:
+            target = 1.0 if self._touched else 0.0
+            w = w0 + (target - w0) * min(1.0, self.dt / TOUCHDOWN_TAU_S)
+            dw = (w - w0) / self.dt
+        else:
+            w = dw = 0.0
+        self._touch_w = w
+        nominal.support = None
+        self._support_share = self._support_blend = 0.0
+        q, dq, ddq = self._ref_now
+        if in_ds:
+            trail = other_side(lead)
+            step = ph.ankle_x(lead) - ph.ankle_x(trail)
+            closed = close_reference(q, dq, ddq, lead, s, 2.0 / self.reference.stride_time_s,
+                                     step, self._lengths, w, dw)
+            if closed is not None:
+                idx = list(leg_indices(trail))
+                self._lift = (idx, closed[0][idx] - q[idx], closed[1][idx] - dq[idx], t)
+                q, dq, ddq = closed
+            if w > 0.0:
+                a, on_lead, on_trail = support_loads(self._share, lead, s, step, w)
+                g = w * blend_weight(a)
+                nominal.support = Support(lead, g, on_lead, on_trail)
+                self._support_share, self._support_blend = w * a, g
+        elif self._lift is not None:
+            idx, dq0, ddq0, t0 = self._lift
+            k = float(np.exp(-(t - t0) / LIFTOFF_TAU_S))
+            if k < 1e-4:
+                self._lift = None
+            else:
+                q, dq = q.copy(), dq.copy()
+                q[idx] += k * dq0
+                dq[idx] += k * ddq0 - (k / LIFTOFF_TAU_S) * dq0
+        else:
+            return
+        self._ref_now = (q, dq, ddq)
+        o, st = self._obs, OBSERVATION_STRUCTURE
+        o[st["q_ref"]] = q
+        o[st["dq_ref"]] = dq
+        o[st["ddq_ref"]] = ddq
 
     def _info(self, tau_cmd: np.ndarray, tau_del: np.ndarray, saturated: np.ndarray, *,
               switched: bool, diverged: bool, reward_terms: dict[str, float]) -> dict[str, Any]:
@@ -161,6 +282,8 @@ class ExoFaultContactEnv(ExoFaultEnv):
         info["base"] = ph.base()
         info["harness_force_n"] = ph.harness_force_n
         info["balance_offset"] = self._offset.copy()
+        info["support_share"] = self._support_share
+        info["support_blend"] = self._support_blend
         return info
 
 
