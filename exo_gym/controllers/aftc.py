@@ -116,7 +116,9 @@ class AFTCParams(PFTCParams):
         unit="-",
         choices=("observer", "difference", "model"),
         doc="joint acceleration for S3: observer estimate f + z^ "
-        "(default), filtered finite difference, or model"))
+        "(default), filtered finite difference, or model. Searched by the tuner (added "
+        "after the sets tuned on ExoFault-v0, which keep the default)",
+        search=SearchDim(choices=("observer", "difference", "model"))))
     velocity_source: str = field(default="measured", metadata=spec(
         unit="-", choices=("observer", "measured"),
         doc="joint velocity used by the control law: observer's x2^ or the encoder "

@@ -140,7 +140,9 @@ class PFTCParams(ParamsBase):
     accel_source: str = field(default="difference", metadata=spec(
         unit="-", choices=("difference", "model"),
         doc="joint acceleration for S3: filtered finite difference of "
-        "the measured velocity, or nominal-model prediction"))
+        "the measured velocity, or nominal-model prediction. Searched by the tuner (added "
+        "after the sets tuned on ExoFault-v0, which keep the default)",
+        search=SearchDim(choices=("difference", "model"))))
     accel_filter_hz: float = field(default=40.0, metadata=spec(
         unit="Hz", gt=0.0,
         doc="cut-off of the first-order filter on the "

@@ -60,7 +60,6 @@ from exo_gym.joints import N_JOINTS, Side, leg_indices, other_side
 from exo_gym.model.builder import JointParams
 from exo_gym.model.contact import ContactParams, compile_contact
 
-
 STANCE_SHARE = 0.95
 """With ``double_support="shared"``: the leading foot's designed load share at which
 stance passes to it (its pinned model then has half the blend weight)."""
@@ -241,9 +240,13 @@ class ExoFaultContactEnv(ExoFaultEnv):
         q, dq, ddq = self._ref_now
         if in_ds:
             trail = other_side(lead)
-            step = ph.ankle_x(lead) - ph.ankle_x(trail)
-            closed = close_reference(q, dq, ddq, lead, s, 2.0 / self.reference.stride_time_s,
-                                     step, self._lengths, w, dw)
+            # The chain closes at the actual step as the leading foot takes the floor;
+            # until it touches down the reference is the designed one.
+            gap = ph.ankle_x(lead) - ph.ankle_x(trail) - self._share.step
+            step = self._share.step + w * gap
+            closed = (close_reference(q, dq, ddq, lead, s, 2.0 / self.reference.stride_time_s,
+                                      step, self._lengths, w, dw, dw * gap)
+                      if w > 0.0 else None)
             if closed is not None:
                 idx = list(leg_indices(trail))
                 self._lift = (idx, closed[0][idx] - q[idx], closed[1][idx] - dq[idx], t)

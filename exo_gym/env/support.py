@@ -213,9 +213,9 @@ def _leg_to_hip(lengths: Lengths, hip: np.ndarray, dhip: np.ndarray, ddhip: np.n
 
 
 def close_reference(q: np.ndarray, dq: np.ndarray, ddq: np.ndarray, lead: Side, s: float,
-                    s_rate: float, step_actual: float, lengths: Lengths,
-                    lead_weight: float = 1.0, lead_weight_rate: float = 0.0
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+                    s_rate: float, step: float, lengths: Lengths,
+                    lead_weight: float = 1.0, lead_weight_rate: float = 0.0,
+                    step_rate: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """The designed reference moved onto the closed chain of the actual feet.
 
     Parameters
@@ -228,13 +228,15 @@ def close_reference(q: np.ndarray, dq: np.ndarray, ddq: np.ndarray, lead: Side, 
         Double-support half-phase in [0, :data:`DOUBLE`].
     s_rate : float
         ds/dt (1/s).
-    step_actual : float
-        Actual distance (m) from the trailing to the leading ankle.
+    step : float
+        Distance (m) from the trailing to the leading ankle the chain is closed at.
     lengths : Lengths
         Thigh and shank lengths (m) of the nominal model.
     lead_weight, lead_weight_rate : float
         Weight (0 to 1) of the closed-chain leading leg against its designed values, and
         its rate (1/s): the touchdown fade-in.
+    step_rate : float
+        d(step)/dt (m/s): the step fades from the designed to the actual one at touchdown.
 
     Returns
     -------
@@ -248,14 +250,16 @@ def close_reference(q: np.ndarray, dq: np.ndarray, ddq: np.ndarray, lead: Side, 
     k = s_rate / DOUBLE
     # Hip relative to the trailing ankle: designed from the trailing foot, and designed
     # from the leading foot placed where it is.
-    jump = np.array([h_l[0] + step_actual - h_t[0], h_l[1] - h_t[1]])
-    djump = dh_l - dh_t
+    jump = np.array([h_l[0] + step - h_t[0], h_l[1] - h_t[1]])
+    djump = dh_l - dh_t + np.array([step_rate, 0.0])
     ddjump = ddh_l - ddh_t
     hip = h_t + b * jump
     dhip = dh_t + b * djump + db * k * jump
     ddhip = ddh_t + b * ddjump + 2.0 * db * k * djump + ddb * k * k * jump
+    # (The step's own second derivative, nonzero only during the touchdown fade-in, is
+    # left out.)
     rt = _leg_to_hip(lengths, hip, dhip, ddhip, pel)
-    off = np.array([step_actual, 0.0])
+    off = np.array([step, 0.0])
     rl = _leg_to_hip(lengths, hip - off, dhip, ddhip, pel)
     if rt is None or rl is None:
         return None

@@ -5,9 +5,10 @@ Each trial suggests controller parameters and waist-profile offsets
 episodes through the benchmark sweep (local processes or Ray) and scores them with the
 objective of :mod:`exo_gym.tuning.objective`. Parameters outside the search space keep
 the values of the shipped parameter file (e.g. aftc's calibrated FDI thresholds), the
-others start from the code defaults; the first trial of every study is exactly that
-starting point with the default waist profile ("the defaults"), so the study also holds
-the defaults' objective on the same episodes. The Optuna storage is the record:
+others start from the code defaults (or, with ``--start-from FILE``, from a parameter
+file's values and waist profile); the first trial of every study is exactly that
+starting point ("the defaults" of the study), so the study also holds its objective on
+the same episodes. The Optuna storage is the record:
 rerunning the same command resumes the study up to ``--trials`` finished trials.
 
 Module level imports only the standard library, so ``exo-gym --help`` stays fast.
@@ -90,6 +91,9 @@ class TuningProblem:
     base_params : dict
         Values of parameters the search does not touch, applied under every candidate
         (the shipped file's untuned values, e.g. aftc's calibrated FDI thresholds).
+    start_from : str or None
+        Parameter file whose values (projected on the search space) and waist profile
+        are the study's starting point; None: the code defaults and the default profile.
     """
 
     policy: str
@@ -100,6 +104,22 @@ class TuningProblem:
     weights: ObjectiveWeights | None = None
     env_id: str = "ExoFault-v0"
     base_params: dict[str, Any] = field(default_factory=dict)
+    start_from: str | None = None
+
+    def start_trial_params(self) -> dict[str, Any]:
+        """Optuna values of the starting point (:func:`default_trial_params`)."""
+        from exo_gym.tuning.objective import default_trial_params
+
+        if self.start_from is None:
+            return default_trial_params(self.policy, self.grouping)
+        from exo_gym.controllers import controller_class, env_overrides, param_file_name
+        from exo_gym.controllers.params import resolve
+
+        cls = controller_class(self.policy)
+        start = resolve(cls.Params, param_file_name(self.policy), {}, self.start_from)
+        waist = env_overrides(self.policy, self.start_from).get("waist_profile")
+        return default_trial_params(self.policy, self.grouping, start=start,
+                                    waist_profile=waist, waist_bound=self.waist_bound)
 
     def describe(self) -> dict[str, Any]:
         """JSON-able identity of the problem (stored on the study, checked on resume)."""
@@ -111,7 +131,8 @@ class TuningProblem:
                 "env_kwargs": dict(self.env_kwargs), "grouping": self.grouping,
                 "waist_bound": self.waist_bound, "env_id": self.env_id,
                 "weights": asdict(self.weights or ObjectiveWeights()),
-                "base_params": dict(self.base_params)}
+                "base_params": dict(self.base_params),
+                **({"start_from": self.start_from} if self.start_from else {})}
 
     def evaluate(self, candidate: Candidate, store_dir: str | Path, *, workers: int = 1,
                  executor: str = "local", address: str | None = None) -> tuple[float, Any]:
@@ -241,7 +262,6 @@ def tune(problem: TuningProblem, n_trials: int, *, sampler: str = "harmony", see
     import optuna
     from optuna.trial import TrialState
 
-    from exo_gym.tuning.objective import default_trial_params
     from exo_gym.tuning.studies import _n_counted, run_study
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -258,7 +278,7 @@ def tune(problem: TuningProblem, n_trials: int, *, sampler: str = "harmony", see
         raise ValueError(f"study {study_name!r} in {storage} was created for another problem "
                          f"or sampler; pass another --study-name (stored: {stored}, "
                          f"sampler {study.user_attrs.get('sampler')!r})")
-    defaults = default_trial_params(problem.policy, problem.grouping)
+    defaults = problem.start_trial_params()
     pending = study.get_trials(deepcopy=False, states=(TrialState.WAITING,
                                                        TrialState.COMPLETE))
     if not any(t.user_attrs.get(DEFAULT_ATTR) for t in pending):
@@ -329,6 +349,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="directory of parameter files (default: the package's envs/params)")
     parser.add_argument("--env-id", default="ExoFault-v0",
                         help="environment to tune on (default ExoFault-v0)")
+    parser.add_argument("--start-from", default=None, metavar="FILE",
+                        help="start the search from this parameter file's values and waist "
+                             "profile (default: the code defaults)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -353,6 +376,8 @@ def command_line(args: argparse.Namespace) -> str:
         parts += ["--params-dir", str(args.params_dir)]
     if getattr(args, "env_id", "ExoFault-v0") != "ExoFault-v0":
         parts += ["--env-id", args.env_id]
+    if getattr(args, "start_from", None):
+        parts += ["--start-from", str(args.start_from)]
     return shlex.join(parts)
 
 
@@ -409,7 +434,8 @@ def run(args: argparse.Namespace) -> int:
         args.policy, select_episodes(args.suite, args.episodes_per_trial, args.scenario),
         {"duration": float(args.duration)}, args.grouping, float(args.waist_bound),
         base_params=untuned_file_params(args.policy, args.params_dir),
-        env_id=getattr(args, "env_id", "ExoFault-v0"))
+        env_id=getattr(args, "env_id", "ExoFault-v0"),
+        start_from=getattr(args, "start_from", None))
     study = tune(problem, args.trials, sampler=args.sampler, seed=args.seed, storage=storage,
                  study_name=name, store_dir=out / "episodes" / name, workers=args.workers,
                  executor=args.executor, address=args.address, progress=not args.no_progress)

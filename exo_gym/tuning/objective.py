@@ -365,12 +365,28 @@ def suggest_candidate(trial: optuna.Trial, policy: str, grouping: str = "kind",
     return Candidate(values, waist)
 
 
-def default_trial_params(policy: str, grouping: str = "kind") -> dict[str, Any]:
-    """Optuna parameter values that reproduce the controller's code defaults.
+def default_trial_params(policy: str, grouping: str = "kind", start: Any = None,
+                         waist_profile: Sequence[float] | None = None,
+                         waist_bound: float = 0.05) -> dict[str, Any]:
+    """Optuna parameter values that reproduce a starting point: by default the code defaults.
 
-    For :meth:`optuna.Study.enqueue_trial`; the waist offsets are 0 (default profile).
-    Per-joint defaults that differ within a group take the group's first joint's value;
-    values outside the search box are clipped into it.
+    For :meth:`optuna.Study.enqueue_trial` (and CMA-ES's ``x0``). Per-joint values that
+    differ within a group take the group's first joint's value; values outside the
+    search box are clipped into it.
+
+    Parameters
+    ----------
+    policy : str
+        Controller name.
+    grouping : {"shared", "kind", "joint"}
+        As :func:`suggest_candidate`.
+    start : ParamsBase, optional
+        The controller parameters to start from (e.g. a parameter file's); None: the
+        code defaults.
+    waist_profile : sequence of float, optional
+        Waist coefficients (rad) to start from; None: the default profile (offsets 0).
+    waist_bound : float
+        Half-width (rad) of the waist offsets; the start's offsets are clipped into it.
 
     Returns
     -------
@@ -379,7 +395,9 @@ def default_trial_params(policy: str, grouping: str = "kind") -> dict[str, Any]:
     from exo_gym.gait import WaistProfile
 
     params_cls, space = _space(policy)
-    default = params_cls()
+    default = params_cls() if start is None else start
+    if not isinstance(default, params_cls):
+        raise TypeError(f"start must be a {params_cls.__name__}, got {type(default).__name__}")
     out: dict[str, Any] = {}
     ratio = None
     for key, dim in space.items():
@@ -402,8 +420,13 @@ def default_trial_params(policy: str, grouping: str = "kind") -> dict[str, Any]:
                 out[f"{key}.{label}"] = float(np.clip(v, dim.low, dim.high))
         else:
             out[key] = float(np.clip(float(getattr(default, key)), dim.low, dim.high))
-    for name in waist_names(len(WaistProfile.default().to_list())):
-        out[name] = 0.0
+    base = WaistProfile.default().to_list()
+    start_waist = list(waist_profile) if waist_profile is not None else base
+    if len(start_waist) != len(base):
+        raise ValueError(f"waist_profile must have {len(base)} coefficients, "
+                         f"got {len(start_waist)}")
+    for name, c, c0 in zip(waist_names(len(base)), start_waist, base, strict=True):
+        out[name] = float(np.clip(float(c) - c0, -waist_bound, waist_bound))
     return out
 
 
