@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import warnings
+from pathlib import Path
 
 import gymnasium as gym
 import mujoco
@@ -25,7 +26,7 @@ G = 9.81
 ONE_LEG = np.deg2rad([3.0, 10.0, 15.0, 5.0, 30.0, 50.0, 5.0])
 
 
-def _walk(policy: str, duration: float, seed: int = 0, shipped: bool = True,
+def _walk(policy: str, duration: float, seed: int = 0, shipped: bool | str = True,
           **kw: object) -> dict[str, np.ndarray]:
     env = gym.make("ExoFaultContact-v0", duration=duration, **kw)
     pol = controllers.make(policy, env, params_path=shipped)
@@ -285,15 +286,43 @@ def test_sliding_mode_on_code_defaults_walks_20_s_in_nominal() -> None:
     assert w["stance_switched"].sum() >= 32
 
 
+CONTACT_SETS = Path(__file__).resolve().parents[1] / "envs" / "params" / "contact"
+
+
+def _contact_set(policy: str) -> str:
+    """The controller's parameter set tuned on this ground."""
+    return str(CONTACT_SETS / f"{policy}.yaml")
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason=(
-    "measured (results/contact/leaderboard.md, 5 seeds): with the shipped sets ctc, pftc "
-    "and aftc fall at 1.9, 2.5-2.7 and 1.2-1.5 s in nominal, on code defaults pftc and aftc "
-    "at 1.6-1.7 s; see docs/contact.md (double-support hand-over, integral wind-up)"))
 @pytest.mark.parametrize("policy", ["ctc", "pftc", "aftc"])
 def test_model_based_controllers_walk_20_s_in_nominal(policy: str) -> None:
-    w = _walk(policy, 20.0)
+    """Acceptance: 20 s, at least 16 strides, no fall, harness off (contact-tuned sets)."""
+    w = _walk(policy, 20.0, shipped=_contact_set(policy))
     assert not w["fell"].any()
+    assert w["time"][-1] == pytest.approx(20.0)
+    assert w["stance_switched"].sum() >= 32
+
+
+def _time_walked(policy: str, scenario: str, seed: int) -> float:
+    env = gym.make("ExoFaultContact-v0", scenario=scenario, duration=20.0)
+    pol = controllers.make(policy, env, params_path=_contact_set(policy))
+    obs, info = env.reset(seed=seed)
+    pol.reset(seed=seed)
+    done = False
+    while not done:
+        obs, _, term, trunc, info = env.step(pol.predict(obs)[0])
+        done = term or trunc
+    return float(info["time"])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(5))
+def test_aftc_walks_as_long_as_pftc_and_smc_with_a_knee_fault(seed: int) -> None:
+    """Acceptance: in knee_loe50 the AFTC keeps walking at least as long as the PFTC and
+    the SMC (contact-tuned sets), for each of 5 seeds."""
+    t = {p: _time_walked(p, "knee_loe50", seed) for p in ("aftc", "pftc", "smc")}
+    assert t["aftc"] >= max(t["pftc"], t["smc"]), t
 
 
 def test_mujoco_contacts_only_between_soles_and_floor() -> None:

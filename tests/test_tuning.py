@@ -104,6 +104,36 @@ def test_default_trial_reproduces_code_defaults(policy: str) -> None:
     np.testing.assert_allclose(seen[0].waist_profile, WaistProfile.default().to_list())
 
 
+
+@pytest.mark.parametrize("policy", ["ctc", "aftc"])
+def test_start_from_a_file_reproduces_its_searched_values(policy: str) -> None:
+    """``--start-from``: the study's first trial is the file's set on the search space
+    (shared grouping: the shipped sets have one value per parameter) and its waist."""
+    from pathlib import Path
+
+    from exo_gym.controllers.params import resolve
+    from exo_gym.tuning.command import TuningProblem
+
+    path = Path(__file__).resolve().parents[1] / "envs" / "params" / f"{policy}.yaml"
+    problem = TuningProblem(policy, (("tune_paper", 100000),), grouping="shared",
+                            waist_bound=0.2, start_from=str(path))
+    study = optuna.create_study()
+    study.enqueue_trial(problem.start_trial_params())
+    seen = []
+    study.optimize(lambda t: seen.append(suggest_candidate(t, policy, "shared", 0.2)) or 0.0,
+                   n_trials=1)
+    cls = controllers.controller_class(policy).Params
+    want = resolve(cls, controllers.param_file_name(policy), {}, path)
+    got = cls.from_mapping({**want.to_dict(), **seen[0].params})
+    for name in seen[0].params:
+        a, b = getattr(got, name), getattr(want, name)
+        if isinstance(b, float | tuple):
+            np.testing.assert_allclose(a, b, rtol=1e-9)
+        else:
+            assert a == b
+    waist = controllers.env_overrides(policy, path)["waist_profile"]
+    np.testing.assert_allclose(seen[0].waist_profile, waist, atol=1e-12)
+
 def _frame(**cols: object) -> pd.DataFrame:
     row = {"rmse_deg": 0.0, "rmse_post_fault_deg": 0.0, "zmp_margin_mean_mm": 200.0,
            "zmp_outside_frac": 0.0,

@@ -237,8 +237,9 @@ def store_thresholds(thresholds: np.ndarray, path: str | Path | None = None,
 def calibrate_scenario(scenario: str = "nominal", seeds: Iterable[int] = (0, 1, 2),
                        margin: float = 1.5, warmup_s: float = 0.5,
                        duration: float | None = None, store: bool = True,
+                       env_id: str = "ExoFault-v0", params_path: str | Path | None = None,
                        **aftc_params: Any) -> np.ndarray:
-    """Calibrate the AFTC thresholds on a fault-free ExoFault-v0 scenario (and store them).
+    """Calibrate the AFTC thresholds on a fault-free scenario (and store them).
 
     Parameters
     ----------
@@ -250,7 +251,12 @@ def calibrate_scenario(scenario: str = "nominal", seeds: Iterable[int] = (0, 1, 
     duration : float, optional
         Episode length (s); the card's by default.
     store : bool
-        Write the result into ``envs/params/aftc.yaml`` with its provenance.
+        Write the result into the parameter file with its provenance.
+    env_id : str
+        The environment (``ExoFault-v0`` or ``ExoFaultContact-v0``).
+    params_path : str or Path, optional
+        The AFTC parameter file the thresholds are for (its gains and waist profile are
+        used, and it is the file written); default ``envs/params/aftc.yaml``.
     **aftc_params
         Gains of the AFTC that will use the thresholds.
 
@@ -265,21 +271,24 @@ def calibrate_scenario(scenario: str = "nominal", seeds: Iterable[int] = (0, 1, 
     from exo_gym.controllers import env_overrides, make
 
     # The env the AFTC's parameter set comes with (its tuned waist trajectory).
-    kwargs: dict[str, Any] = {**env_overrides("aftc"), "scenario": scenario}
+    kwargs: dict[str, Any] = {**env_overrides("aftc", params_path), "scenario": scenario}
     if duration is not None:
         kwargs["duration"] = duration
     seeds = [int(s) for s in seeds]
-    thr = calibrate_thresholds(lambda: gym.make("ExoFault-v0", **kwargs),
-                               lambda env: make("aftc", env, **aftc_params),
+    source: str | Path | bool = params_path if params_path is not None else True
+    thr = calibrate_thresholds(lambda: gym.make(env_id, **kwargs),
+                               lambda env: make("aftc", env, params_path=source, **aftc_params),
                                seeds, margin=margin, warmup_s=warmup_s)
     if store:
         from exo_gym.faults import load_scenario
 
         card = load_scenario(scenario)
         noisy = _is_noisy(card)
-        store_thresholds(thr, key="fdi_threshold_noisy" if noisy else "fdi_threshold",
+        store_thresholds(thr, params_path,
+                         key="fdi_threshold_noisy" if noisy else "fdi_threshold",
                          scenario=scenario, seeds=seeds, margin=margin,
-                         warmup_s=warmup_s, duration_s=duration, aftc_params=aftc_params)
+                         warmup_s=warmup_s, duration_s=duration, aftc_params=aftc_params,
+                         **({"env_id": env_id} if env_id != "ExoFault-v0" else {}))
     return thr
 
 
@@ -312,7 +321,12 @@ if __name__ == "__main__":
     parser.add_argument("--warmup-s", type=float, default=0.5)
     parser.add_argument("--duration", type=float, default=None)
     parser.add_argument("--no-store", action="store_true", help="print only")
+    parser.add_argument("--env-id", default="ExoFault-v0",
+                        help="environment (default ExoFault-v0)")
+    parser.add_argument("--params", default=None,
+                        help="AFTC parameter file to calibrate and write "
+                             "(default envs/params/aftc.yaml)")
     a = parser.parse_args()
     result = calibrate_scenario(a.scenario, a.seeds, a.margin, a.warmup_s, a.duration,
-                                store=not a.no_store)
+                                store=not a.no_store, env_id=a.env_id, params_path=a.params)
     print(dict(zip(JOINT_NAMES, np.round(result, 3).tolist(), strict=True)))

@@ -122,7 +122,11 @@ class PFTCParams(ParamsBase):
         doc="no adaptation while |v3| < dead_zone (0 = paper's law)"))
     sigma: Any = field(default=0.0, metadata=spec(
         unit="1/s", per_joint=True, ge=0.0,
-        doc="sigma-modification leakage of A^ towards a_hat0 (0 = paper's law)"))
+        doc="sigma-modification leakage of A^ towards a_hat0 (0 = paper's law, under "
+            "which A^ only grows: on ExoFaultContact-v0 the contact keeps |v3| > 0 and "
+            "A^ grows until the switching term destabilizes the gait). Searched by the "
+            "tuner (added after the sets tuned on ExoFault-v0, which keep 0)",
+        search=SearchDim(0.0, 10.0, per_joint=True)))
     integral_leak: Any = field(default=0.0, metadata=spec(
         unit="1/s", per_joint=True, ge=0.0,
         doc="leakage of the integral states S1 and U_as towards zero, "
