@@ -1,104 +1,36 @@
 params:
-  p: 7
-  q: 5
-  k1:
-  - 1.841334938969597
-  - 0.9558645178711901
-  - 0.5698047120834868
-  - 0.6868744225343889
-  - 0.9558645178711901
-  - 0.5698047120834868
-  - 0.6868744225343889
-  k2:
-  - 0.08726405102520576
-  - 0.09888899760491007
-  - 0.17021461643980954
-  - 0.031282164894776913
-  - 0.09888899760491007
-  - 0.17021461643980954
-  - 0.031282164894776913
-  lam: 1.7781657291611956
-  xi1:
-  - 24.541612410318695
-  - 29.722381269399225
-  - 48.13380408380255
-  - 50.52567986726722
-  - 29.722381269399225
-  - 48.13380408380255
-  - 50.52567986726722
-  xi2:
-  - 19.123147802088212
-  - 17.669154239464845
-  - 35.816938412711
-  - 8.89452784244088
-  - 17.669154239464845
-  - 35.816938412711
-  - 8.89452784244088
-  xi3:
-  - 39.35494836996253
-  - 12.312160646867367
-  - 23.103268677184634
-  - 10.277938162973431
-  - 12.312160646867367
-  - 23.103268677184634
-  - 10.277938162973431
-  xi:
-  - 1.4239170790804496
-  - 8.372898559988352
-  - 0.08351133604183243
-  - 2.179810652825459
-  - 8.372898559988352
-  - 0.08351133604183243
-  - 2.179810652825459
-  delta:
-  - 0.35309334400941905
-  - 1.916018007583754
-  - 1.9318511368955258
-  - 0.03351960735011142
-  - 1.916018007583754
-  - 1.9318511368955258
-  - 0.03351960735011142
-  eps:
-  - 0.8197657534686251
-  - 0.18443647089957524
-  - 0.7826314395521043
-  - 0.7589784050467822
-  - 0.18443647089957524
-  - 0.7826314395521043
-  - 0.7589784050467822
-  integral_leak:
-  - 1.1156925955775068
-  - 0.44442871967472625
-  - 0.6120779447038647
-  - 2.866894735295398
-  - 0.44442871967472625
-  - 0.6120779447038647
-  - 2.866894735295398
-  accel_filter_hz: 25.26126934466474
-  observer_lipschitz:
-  - 224.23278113957818
-  - 186.6674173889745
-  - 53.05574389965659
-  - 83.9049059691973
-  - 186.6674173889745
-  - 53.05574389965659
-  - 83.9049059691973
+  p: 9
+  q: 7
+  k1: 0.030877773751545975
+  k2: 0.04107575552731913
+  lam: 1.866482671859248
+  xi1: 25.15111680851998
+  xi2: 7.688835662650642
+  xi3: 11.49993729852597
+  xi: 0.1865576692688376
+  delta: 31.988939999700918
+  eps: 0.23699691539791282
+  integral_leak: 13.949611504005027
+  accel_filter_hz: 49.252444170428575
+  observer_lipschitz: 43.85442066711229
+  accel_source: observer
+  sigma: 3.6471891473602316
 env:
   waist_profile:
-  - 0.049705411057082025
-  - -0.017145154933046018
-  - -0.019477441001003296
-  - -0.013266832403611808
-  - 0.04513586334243057
+  - 0.09341472331628539
+  - -0.01585885319376703
+  - -0.05310626516500454
+  - -0.01608075337863093
+  - 0.0467858896096328
 tuning:
-  study: aftc-contact-cmaes-s0
-  storage: sqlite:///runs/tuning-contact/tuning.db
+  study: aftc-contact-shared-sigma-cmaes-s0
+  storage: sqlite:///runs/tuning-contact-4/tuning.db
   sampler: cmaes
   sampler_seed: 0
-  trials: 40
-  best_trial: 17
-  objective: 104.76508205004183
-  default_objective: 116.10272421927408
+  trials: 60
+  best_trial: 49
+  objective: 40.34333687737549
+  default_objective: 114.419128687245
   objective_definition: exo_gym.tuning.objective (mean episode J_e)
   weights:
     w_zmp: 2.0
@@ -111,11 +43,11 @@ tuning:
     w_fall: 10.0
     cap_deg: 45.0
     cap_ratio: 10.0
-  suite: tune
+  suite: tune_contact
   episodes:
-  - - tune_noise_only
+  - - tune_uncertainty
     - 100000
-  - - tune_paper
+  - - tune_noise_only
     - 100000
   - - tune_loe
     - 100000
@@ -124,12 +56,13 @@ tuning:
   env_kwargs:
     duration: 6.0
   env_id: ExoFaultContact-v0
-  grouping: kind
+  grouping: shared
   untuned_from_file: []
   waist_bound_rad: 0.05
-  date: '2026-12-12T15:36:01Z'
-  code_version: 0.1.0+d358a2539fc6
-  command: exo-gym tune --policy aftc --suite tune --trials 40 --sampler cmaes --seed
-    0 --out runs/tuning-contact --study-name aftc-contact-cmaes-s0 --duration 6.0
-    --episodes-per-trial 4 --grouping kind --waist-bound 0.05 --workers 1 --executor
-    local --write-params --params-dir envs/params/contact --env-id ExoFaultContact-v0
+  date: '2026-12-12T17:31:47Z'
+  code_version: 0.1.0+34634fe55e38
+  command: exo-gym tune --policy aftc --suite tune_contact --trials 60 --sampler cmaes
+    --seed 0 --out runs/tuning-contact-4 --study-name aftc-contact-shared-sigma-cmaes-s0
+    --duration 6.0 --episodes-per-trial 4 --grouping shared --waist-bound 0.05 --workers
+    2 --executor local --write-params --params-dir envs/params/contact --env-id ExoFaultContact-v0
+    --start-from envs/params/aftc.yaml

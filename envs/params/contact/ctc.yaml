@@ -1,22 +1,22 @@
 params:
-  omega_n: 25.0
-  zeta: 1.0
+  omega_n: 42.15186562780771
+  zeta: 0.6904789516843083
 env:
   waist_profile:
-  - 0.0485783342086121
-  - -0.012050956963165722
-  - -0.018455120605420167
-  - -0.0007204738966935298
-  - 0.023866027505043037
+  - 0.040204591101134016
+  - 0.0035715688293052397
+  - -0.020393050804452254
+  - -0.0015187354872550824
+  - 0.03137961252231075
 tuning:
-  study: ctc-contact-cmaes-s0
-  storage: sqlite:///runs/tuning-contact/tuning.db
+  study: ctc-contact-shared-cmaes-s0
+  storage: sqlite:///runs/tuning-contact-3/tuning.db
   sampler: cmaes
   sampler_seed: 0
-  trials: 40
-  best_trial: 0
-  objective: 16.999304245679635
-  default_objective: 16.999304245679635
+  trials: 60
+  best_trial: 55
+  objective: 1.749783853161839
+  default_objective: 38.51423983262944
   objective_definition: exo_gym.tuning.objective (mean episode J_e)
   weights:
     w_zmp: 2.0
@@ -29,11 +29,11 @@ tuning:
     w_fall: 10.0
     cap_deg: 45.0
     cap_ratio: 10.0
-  suite: tune
+  suite: tune_contact
   episodes:
-  - - tune_noise_only
+  - - tune_uncertainty
     - 100000
-  - - tune_paper
+  - - tune_noise_only
     - 100000
   - - tune_loe
     - 100000
@@ -42,12 +42,13 @@ tuning:
   env_kwargs:
     duration: 6.0
   env_id: ExoFaultContact-v0
-  grouping: kind
+  grouping: shared
   untuned_from_file: []
   waist_bound_rad: 0.05
-  date: '2026-12-12T15:36:18Z'
-  code_version: 0.1.0+d358a2539fc6
-  command: exo-gym tune --policy ctc --suite tune --trials 40 --sampler cmaes --seed
-    0 --out runs/tuning-contact --study-name ctc-contact-cmaes-s0 --duration 6.0 --episodes-per-trial
-    4 --grouping kind --waist-bound 0.05 --workers 1 --executor local --write-params
-    --params-dir envs/params/contact --env-id ExoFaultContact-v0
+  date: '2026-12-12T17:12:44Z'
+  code_version: 0.1.0+1c744b4b4d48
+  command: exo-gym tune --policy ctc --suite tune_contact --trials 60 --sampler cmaes
+    --seed 0 --out runs/tuning-contact-3 --study-name ctc-contact-shared-cmaes-s0
+    --duration 6.0 --episodes-per-trial 4 --grouping shared --waist-bound 0.05 --workers
+    2 --executor local --write-params --params-dir envs/params/contact --env-id ExoFaultContact-v0
+    --start-from envs/params/ctc.yaml

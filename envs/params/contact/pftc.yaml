@@ -1,96 +1,35 @@
 params:
-  p: 11
-  q: 9
-  k1:
-  - 0.9961985802108612
-  - 2.934086669838202
-  - 2.0488577932557837
-  - 4.487114278997978
-  - 2.934086669838202
-  - 2.0488577932557837
-  - 4.487114278997978
-  k2:
-  - 0.017153297900947707
-  - 0.0476644599251047
-  - 0.030072255901935047
-  - 0.013058810645852575
-  - 0.0476644599251047
-  - 0.030072255901935047
-  - 0.013058810645852575
-  lam: 2.1975761471873527
-  xi1:
-  - 29.12575707059644
-  - 2.881289825316821
-  - 21.767348191491017
-  - 14.043406930462899
-  - 2.881289825316821
-  - 21.767348191491017
-  - 14.043406930462899
-  xi2:
-  - 34.551789474525464
-  - 55.94390106573777
-  - 3.742313025313392
-  - 15.232756812314179
-  - 55.94390106573777
-  - 3.742313025313392
-  - 15.232756812314179
-  xi3:
-  - 13.090344722703
-  - 29.213860117441953
-  - 32.795492431121325
-  - 38.112542937160775
-  - 29.213860117441953
-  - 32.795492431121325
-  - 38.112542937160775
-  xi:
-  - 1.5672053922194848
-  - 1.6209904150848977
-  - 7.289502606936453
-  - 0.13058103153656253
-  - 1.6209904150848977
-  - 7.289502606936453
-  - 0.13058103153656253
-  delta:
-  - 5.513101550491322
-  - 0.47376628723579395
-  - 3.1866270278396005
-  - 31.500549477136666
-  - 0.47376628723579395
-  - 3.1866270278396005
-  - 31.500549477136666
-  eps:
-  - 0.12508644860371237
-  - 0.1618537134400039
-  - 0.6882847498656091
-  - 0.48933700145061093
-  - 0.1618537134400039
-  - 0.6882847498656091
-  - 0.48933700145061093
-  integral_leak:
-  - 3.4795933076258874
-  - 0.348458329277167
-  - 9.694910047681578
-  - 4.600895182464316
-  - 0.348458329277167
-  - 9.694910047681578
-  - 4.600895182464316
-  accel_filter_hz: 39.4765811410719
+  p: 7
+  q: 5
+  k1: 0.07697988921813656
+  k2: 0.024004839886220833
+  lam: 2.015123012952344
+  xi1: 30.474482972611334
+  xi2: 5.457334715903072
+  xi3: 36.87950218404436
+  xi: 0.511749703982712
+  delta: 9.936513453968463
+  eps: 0.4845854867242226
+  integral_leak: 5.135042856935916
+  accel_filter_hz: 63.01620724678516
+  accel_source: model
+  sigma: 5.772953280271063
 env:
   waist_profile:
-  - 0.03671612354491545
-  - -0.004165380245040033
-  - -0.005773229224364313
-  - -0.031246813680018703
-  - 0.01822969559596632
+  - 0.029917856939191446
+  - -0.012589047640966564
+  - -0.041616344283678525
+  - -0.0077943155100416005
+  - 0.02664766978298431
 tuning:
-  study: pftc-contact-cmaes-s0
-  storage: sqlite:///runs/tuning-contact/tuning.db
+  study: pftc-contact-shared-sigma-cmaes-s0
+  storage: sqlite:///runs/tuning-contact-4/tuning.db
   sampler: cmaes
   sampler_seed: 0
-  trials: 40
-  best_trial: 36
-  objective: 106.57713202400703
-  default_objective: 119.69755867510047
+  trials: 60
+  best_trial: 56
+  objective: 7.126920707628069
+  default_objective: 107.4879907366118
   objective_definition: exo_gym.tuning.objective (mean episode J_e)
   weights:
     w_zmp: 2.0
@@ -103,11 +42,11 @@ tuning:
     w_fall: 10.0
     cap_deg: 45.0
     cap_ratio: 10.0
-  suite: tune
+  suite: tune_contact
   episodes:
-  - - tune_noise_only
+  - - tune_uncertainty
     - 100000
-  - - tune_paper
+  - - tune_noise_only
     - 100000
   - - tune_loe
     - 100000
@@ -116,12 +55,13 @@ tuning:
   env_kwargs:
     duration: 6.0
   env_id: ExoFaultContact-v0
-  grouping: kind
+  grouping: shared
   untuned_from_file: []
   waist_bound_rad: 0.05
-  date: '2026-12-12T15:37:13Z'
-  code_version: 0.1.0+0907fa07e003
-  command: exo-gym tune --policy pftc --suite tune --trials 40 --sampler cmaes --seed
-    0 --out runs/tuning-contact --study-name pftc-contact-cmaes-s0 --duration 6.0
-    --episodes-per-trial 4 --grouping kind --waist-bound 0.05 --workers 1 --executor
-    local --write-params --params-dir envs/params/contact --env-id ExoFaultContact-v0
+  date: '2026-12-12T17:28:32Z'
+  code_version: 0.1.0+c2a6e75323e9
+  command: exo-gym tune --policy pftc --suite tune_contact --trials 60 --sampler cmaes
+    --seed 0 --out runs/tuning-contact-4 --study-name pftc-contact-shared-sigma-cmaes-s0
+    --duration 6.0 --episodes-per-trial 4 --grouping shared --waist-bound 0.05 --workers
+    2 --executor local --write-params --params-dir envs/params/contact --env-id ExoFaultContact-v0
+    --start-from envs/params/pftc.yaml

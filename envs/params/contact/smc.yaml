@@ -1,22 +1,22 @@
 params:
-  lam: 15.0
-  k: 20.0
+  lam: 46.66673192993086
+  k: 13.165948905122697
 env:
   waist_profile:
-  - 0.0485783342086121
-  - -0.012050956963165722
-  - -0.018455120605420167
-  - -0.0007204738966935298
-  - 0.023866027505043037
+  - 0.0660271005527824
+  - -0.03065940317385093
+  - -6.30552206732117e-05
+  - -0.005527543672290745
+  - 0.04269994557496497
 tuning:
-  study: smc-contact-cmaes-s0
-  storage: sqlite:///runs/tuning-contact/tuning.db
+  study: smc-contact-shared-cmaes-s0
+  storage: sqlite:///runs/tuning-contact-3/tuning.db
   sampler: cmaes
   sampler_seed: 0
-  trials: 40
-  best_trial: 0
-  objective: 2.38607148780139
-  default_objective: 2.38607148780139
+  trials: 60
+  best_trial: 27
+  objective: 1.4383044565182523
+  default_objective: 3.6138985024768218
   objective_definition: exo_gym.tuning.objective (mean episode J_e)
   weights:
     w_zmp: 2.0
@@ -29,11 +29,11 @@ tuning:
     w_fall: 10.0
     cap_deg: 45.0
     cap_ratio: 10.0
-  suite: tune
+  suite: tune_contact
   episodes:
-  - - tune_noise_only
+  - - tune_uncertainty
     - 100000
-  - - tune_paper
+  - - tune_noise_only
     - 100000
   - - tune_loe
     - 100000
@@ -42,12 +42,13 @@ tuning:
   env_kwargs:
     duration: 6.0
   env_id: ExoFaultContact-v0
-  grouping: kind
+  grouping: shared
   untuned_from_file: []
   waist_bound_rad: 0.05
-  date: '2026-12-12T15:38:07Z'
-  code_version: 0.1.0+0e50970719ca
-  command: exo-gym tune --policy smc --suite tune --trials 40 --sampler cmaes --seed
-    0 --out runs/tuning-contact --study-name smc-contact-cmaes-s0 --duration 6.0 --episodes-per-trial
-    4 --grouping kind --waist-bound 0.05 --workers 1 --executor local --write-params
-    --params-dir envs/params/contact --env-id ExoFaultContact-v0
+  date: '2026-12-12T17:16:56Z'
+  code_version: 0.1.0+786e74e4eb86
+  command: exo-gym tune --policy smc --suite tune_contact --trials 60 --sampler cmaes
+    --seed 0 --out runs/tuning-contact-3 --study-name smc-contact-shared-cmaes-s0
+    --duration 6.0 --episodes-per-trial 4 --grouping shared --waist-bound 0.05 --workers
+    2 --executor local --write-params --params-dir envs/params/contact --env-id ExoFaultContact-v0
+    --start-from envs/params/smc.yaml
