@@ -47,6 +47,7 @@ leaderboard-contact: $(STAMP)
 	MUJOCO_GL=egl $(VENV)/bin/exo-gym leaderboard --suite contact --env-id ExoFaultContact-v0 \
 	  --duration 20 --seeds 5 $(CONTACT_POLICIES) --out results/contact
 	$(VENV)/bin/python -m exo_gym.benchmark.holds --out results/contact/holds.md --no-progress
+	MUJOCO_GL=egl $(VENV)/bin/python -m exo_gym.benchmark.support_figure --out results/contact/figures/double_support.png
 
 perf: $(STAMP)
 	MUJOCO_GL=egl $(VENV)/bin/exo-gym perf --out results --repeats 3 --episodes 32 --episode-s 4

@@ -186,3 +186,12 @@ def test_double_support_option_is_validated_and_reported() -> None:
     assert np.flatnonzero(blends > 0)[0] > np.flatnonzero(shares > 0.85)[0]
     pinned = gym.make("ExoFaultContact-v0", duration=0.1, double_support="pinned")
     assert not isinstance(pinned.unwrapped.nominal, SharedSupportDynamics)
+
+
+def test_support_figure_draws_both_models(tmp_path) -> None:
+    from exo_gym.benchmark.support_figure import plot, walk_forces
+
+    r = walk_forces("ctc", True, "shared", 0.2)
+    assert r["force"].shape == (200, 2) and r["share"].max() > 0.0
+    out = plot(tmp_path / "ds.png", "ctc", True, 0.2)
+    assert out.stat().st_size > 10_000
