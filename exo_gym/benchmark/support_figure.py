@@ -22,7 +22,7 @@ DEFAULT_PARAMS = "envs/params/contact/ctc.yaml"
 
 
 def walk_forces(policy: str, params_path: str | bool, double_support: str,
-                duration_s: float) -> dict[str, np.ndarray]:
+                duration_s: float) -> dict[str, Any]:
     """Foot reactions along one ``nominal`` episode.
 
     Parameters
