@@ -4,9 +4,11 @@ Only this module steps the contact model (:mod:`exo_gym.model.contact`). It offe
 reader interface of :class:`exo_gym.env.physics.PinnedPhysics` (joint state, ZMP,
 support, CoM, clearance), computed from the contacts that actually exist.
 
-Stance (what ``obs["stance"]`` and ``nominal.dynamics`` use): the environment hands it
-over once per step on the gait's schedule (:meth:`ExoFaultContactEnv._update_stance`,
-when the leading foot is in contact); this module adds the lost-ground rule
+Stance (what ``obs["stance"]`` names, and the pinned model ``nominal.dynamics`` returns
+outside the shared-support model of double support, :mod:`exo_gym.env.support`): the
+environment hands it over once per step on the gait's schedule
+(:meth:`ExoFaultContactEnv._update_stance`, when the leading foot is in contact); this
+module adds the lost-ground rule
 (:meth:`ContactPhysics.update_stance`): a stance foot that carries less than
 ``contact_n`` while the other carries more than ``touchdown_n`` for ``lost_dwell_s``
 hands over to the loaded foot.

@@ -257,14 +257,15 @@ class ExoFaultContactEnv(ExoFaultEnv):
                 nominal.support = Support(lead, g, on_lead, on_trail)
                 self._support_share, self._support_blend = w * a, g
         elif self._lift is not None:
-            idx, dq0, ddq0, t0 = self._lift
+            # (joints, correction of q, correction of dq, time of the last closed step)
+            idx, q_off, dq_off, t0 = self._lift
             k = float(np.exp(-(t - t0) / LIFTOFF_TAU_S))
             if k < 1e-4:
                 self._lift = None
             else:
                 q, dq = q.copy(), dq.copy()
-                q[idx] += k * dq0
-                dq[idx] += k * ddq0 - (k / LIFTOFF_TAU_S) * dq0
+                q[idx] += k * q_off
+                dq[idx] += k * dq_off - (k / LIFTOFF_TAU_S) * q_off
         else:
             return
         self._ref_now = (q, dq, ddq)
