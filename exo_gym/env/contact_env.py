@@ -58,6 +58,7 @@ from exo_gym.gait.design import DOUBLE
 from exo_gym.gait.pattern import Lengths
 from exo_gym.joints import N_JOINTS, Side, leg_indices, other_side
 from exo_gym.model.builder import JointParams
+from exo_gym.model.chain import NominalDynamics
 from exo_gym.model.contact import ContactParams, compile_contact
 
 STANCE_SHARE = 0.95
@@ -86,12 +87,8 @@ class ExoFaultContactEnv(ExoFaultEnv):
         self._offset = np.zeros(N_JOINTS)
         self._standing_hip_m = self.body.ankle_height_m + self.body.shank_m + self.body.thigh_m
         self._fall_height_m = cfg.fall_height_fraction * self._standing_hip_m
-        self.shared_support = cfg.double_support == "shared"
+        self.shared_support = isinstance(self.nominal, SharedSupportDynamics)
         if self.shared_support:
-            old = self.nominal
-            self.nominal = SharedSupportDynamics({s: c.model for s, c in old.chains.items()},
-                                                 old.torque_limits, self.body.heel_m,
-                                                 self.body.toe_m)
             self._share = share_table(self.reference)
             self.switch_half_phase = float(
                 self._share.s[np.flatnonzero(self._share.alpha >= STANCE_SHARE)[0]])
@@ -102,6 +99,12 @@ class ExoFaultContactEnv(ExoFaultEnv):
         self._reset_support()
 
     # ------------------------------------------------------------ construction
+    def _new_nominal(self, models: dict[str, mujoco.MjModel]) -> NominalDynamics:
+        if self.config.double_support == "shared":
+            return SharedSupportDynamics(models, self.torque_limits, self.body.heel_m,
+                                         self.body.toe_m)
+        return super()._new_nominal(models)
+
     def _compile(self, body: Any, jp: JointParams) -> tuple[dict[str, mujoco.MjModel],
                                                             dict[str, mujoco.MjModel]]:
         cfg = self.config

@@ -97,9 +97,8 @@ class ExoFaultEnv(gym.Env):
             self.torque_limits = np.array(cfg.torque_limits, dtype=float)
         timestep = 1.0 / cfg.physics_hz
         self._timestep = timestep
-        self.nominal = NominalDynamics(
-            compile_pair(self.body, joints=jp, friction=False, timestep_s=timestep),
-            self.torque_limits)
+        self.nominal = self._new_nominal(
+            compile_pair(self.body, joints=jp, friction=False, timestep_s=timestep))
         waist = cfg.waist_profile
         if waist is not None and not isinstance(waist, WaistProfile):
             waist = WaistProfile(tuple(float(v) for v in waist))
@@ -155,6 +154,10 @@ class ExoFaultEnv(gym.Env):
         fr, ts = self.config.friction, self._timestep
         return (compile_pair(body, joints=jp, friction=fr, timestep_s=ts),
                 compile_pair(body, joints=jp, friction=fr, timestep_s=ts, floating=True))
+
+    def _new_nominal(self, models: dict[str, mujoco.MjModel]) -> NominalDynamics:
+        """The controllers' nominal model from the nominal-parameter ``models``."""
+        return NominalDynamics(models, self.torque_limits)
 
     def _new_physics(self, models: dict[str, mujoco.MjModel],
                      floating: dict[str, mujoco.MjModel]) -> PinnedPhysics:

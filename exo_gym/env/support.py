@@ -41,7 +41,6 @@ two together have the reference's own multi-body ZMP.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 from typing import Any
 
 import mujoco
@@ -130,19 +129,10 @@ class ShareTable:
         return a, force, offset
 
 
-def _waist_key(reference: Any) -> tuple:
-    return tuple(float(v) for v in reference.waist.as_array())
+_TABLES: dict[tuple, ShareTable] = {}
 
 
-@lru_cache(maxsize=16)
-def _table_cached(bkey: tuple, stride: float, harmonics: int, waist: tuple) -> ShareTable:
-    from exo_gym.gait.design import _body_from_key
-    from exo_gym.gait.reference import GaitReference
-    from exo_gym.gait.waist import WaistProfile
-
-    body = _body_from_key(bkey)
-    ref = GaitReference(body, stride_time_s=stride, harmonics=harmonics,
-                        waist=WaistProfile(waist))
+def _compute_table(ref: Any) -> ShareTable:
     design = ref.design
     step = design.pattern.step
     s = np.linspace(0.0, DOUBLE, N_TABLE)
@@ -151,11 +141,11 @@ def _table_cached(bkey: tuple, stride: float, harmonics: int, waist: tuple) -> S
     p[-1] = design.p_start
     p0 = 0.5 * step - step
     alpha = np.clip((p - p0) / (design.p_start - p0), 0.0, 1.0)
-    rd = ReferenceDynamics(body)
+    rd = ReferenceDynamics(ref.body)
     eps = 1e-4
     force, zmp = {}, {}
     for lead, phase0 in (("right", 0.0), ("left", 0.5)):
-        t = (phase0 + 0.5 * s) * stride
+        t = (phase0 + 0.5 * s) * ref.stride_time_s
         res = []
         for dt in (-eps, 0.0, eps):
             q, dq, ddq = ref.evaluate_many(t + dt)
@@ -167,9 +157,18 @@ def _table_cached(bkey: tuple, stride: float, harmonics: int, waist: tuple) -> S
 
 
 def share_table(reference: Any) -> ShareTable:
-    """The :class:`ShareTable` of a :class:`exo_gym.gait.reference.GaitReference` (cached)."""
-    return _table_cached(body_key(reference.body), float(reference.stride_time_s),
-                         int(reference.harmonics), _waist_key(reference))
+    """The :class:`ShareTable` of a :class:`exo_gym.gait.reference.GaitReference`.
+
+    Cached per body, stride time, harmonics and waist profile (at most 16 tables).
+    """
+    key = (body_key(reference.body), float(reference.stride_time_s),
+           int(reference.harmonics), tuple(float(v) for v in reference.waist.as_array()))
+    table = _TABLES.get(key)
+    if table is None:
+        if len(_TABLES) >= 16:
+            _TABLES.pop(next(iter(_TABLES)))
+        table = _TABLES[key] = _compute_table(reference)
+    return table
 
 
 def blend_weight(alpha: float) -> float:
@@ -341,7 +340,6 @@ class SharedSupportDynamics(NominalDynamics):
             Bias torques (N m) minus the load's generalized force ``J^T f``.
         """
         m, h = NominalDynamics.dynamics(self, q, dq, stance)
-        m = m.copy()
         if load is None or load.side == stance:
             return m, h
         chain, d = self.chains[stance], self.datas[stance]
