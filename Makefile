@@ -34,15 +34,16 @@ leaderboard: $(STAMP)
 	MUJOCO_GL=egl $(VENV)/bin/exo-gym leaderboard --suite paper --seeds 5 $(POLICIES) --out results
 
 # The contact ground: model-based controllers only (the RL agents were trained on ExoFault-v0),
-# each with its shipped (pinned-tuned) set, its code defaults and its set tuned on the contact
-# ground (envs/params/contact, same budget for each); then the posture holds.
+# each with the set it starts from on this ground (envs/params/contact, tuned there with the same
+# budget for each), its code defaults and its set tuned on ExoFault-v0 (name[pinned]); then the
+# posture holds and the double-support figure.
 CONTACT_POLICIES := --policy ctc --policy smc --policy smc_oracle --policy pftc --policy aftc \
 	--policy 'ctc?params_path=false' --policy 'smc?params_path=false' \
 	--policy 'pftc?params_path=false' --policy 'aftc?params_path=false' \
-	--policy 'ctc?params_path="envs/params/contact/ctc.yaml"' \
-	--policy 'smc?params_path="envs/params/contact/smc.yaml"' \
-	--policy 'pftc?params_path="envs/params/contact/pftc.yaml"' \
-	--policy 'aftc?params_path="envs/params/contact/aftc.yaml"'
+	--policy 'ctc?params_path="envs/params/ctc.yaml"' \
+	--policy 'smc?params_path="envs/params/smc.yaml"' \
+	--policy 'pftc?params_path="envs/params/pftc.yaml"' \
+	--policy 'aftc?params_path="envs/params/aftc.yaml"'
 leaderboard-contact: $(STAMP)
 	MUJOCO_GL=egl $(VENV)/bin/exo-gym leaderboard --suite contact --env-id ExoFaultContact-v0 \
 	  --duration 20 --seeds 5 $(CONTACT_POLICIES) --out results/contact

@@ -20,7 +20,8 @@ def _register() -> None:
         gym.register(id="ExoFault-v0", entry_point="exo_gym.env.contact_env:make_exo_env")
     if "ExoFaultContact-v0" not in gym.registry:
         gym.register(id="ExoFaultContact-v0",
-                     entry_point="exo_gym.env.contact_env:ExoFaultContactEnv")
+                     entry_point="exo_gym.env.contact_env:ExoFaultContactEnv",
+                     kwargs={"ground": "contact"})
 
 
 _register()

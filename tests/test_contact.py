@@ -108,6 +108,20 @@ def test_pinned_class_refuses_the_contact_ground() -> None:
         ExoFaultEnv(ground="contact")
 
 
+def test_contact_env_refuses_the_pinned_ground() -> None:
+    with pytest.raises(ValueError, match="ground of ExoFaultContact-v0 must be 'contact'"):
+        gym.make("ExoFaultContact-v0", ground="pinned")
+
+
+def test_registered_ground_of_env_ids() -> None:
+    from exo_gym.benchmark.episode import registered_ground
+
+    assert registered_ground("ExoFaultContact-v0") == "contact"
+    assert registered_ground("ExoFault-v0") == "pinned"
+    assert registered_ground("ExoFault-v0", {"ground": "contact"}) == "contact"
+    assert registered_ground("exo_gym:ExoFaultContact-v0") == "contact"
+
+
 def test_contact_params_validated() -> None:
     with pytest.raises(ValueError, match="timeconst_s"):
         compile_contact(body_model(), timestep_s=0.005, contact=ContactParams(timeconst_s=0.004))
@@ -289,16 +303,30 @@ def test_sliding_mode_on_code_defaults_walks_20_s_in_nominal() -> None:
 CONTACT_SETS = Path(__file__).resolve().parents[1] / "envs" / "params" / "contact"
 
 
-def _contact_set(policy: str) -> str:
-    """The controller's parameter set tuned on this ground."""
-    return str(CONTACT_SETS / f"{policy}.yaml")
+@pytest.mark.parametrize("policy", ["ctc", "smc", "smc_oracle", "pftc", "aftc"])
+def test_controllers_start_from_the_sets_tuned_on_this_ground(policy: str) -> None:
+    """``controllers.make(name, env)`` on the contact ground reads
+    ``envs/params/contact/<file>.yaml``, on ExoFault-v0 ``envs/params/<file>.yaml``."""
+    fname = f"{controllers.param_file_name(policy)}.yaml"
+    for env_id, path in (("ExoFaultContact-v0", CONTACT_SETS / fname),
+                         ("ExoFault-v0", CONTACT_SETS.parent / fname)):
+        env = gym.make(env_id, duration=0.1)
+        assert controllers.env_ground(env) == ("contact" if "Contact" in env_id else "pinned")
+        pol = controllers.make(policy, env)
+        assert pol.params == controllers.make(policy, env, params_path=str(path)).params
+        env.close()
+    pinned = controllers.make(policy, gym.make("ExoFault-v0", duration=0.1)).params
+    contact = controllers.make(policy, gym.make("ExoFault-v0", duration=0.1,
+                                                ground="contact")).params
+    assert contact != pinned  # ground="contact" on ExoFault-v0 is the contact ground too
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("policy", ["ctc", "pftc", "aftc"])
 def test_model_based_controllers_walk_20_s_in_nominal(policy: str) -> None:
-    """Acceptance: 20 s, at least 16 strides, no fall, harness off (contact-tuned sets)."""
-    w = _walk(policy, 20.0, shipped=_contact_set(policy))
+    """Acceptance: 20 s, at least 16 strides, no fall, harness off, each controller as
+    ``controllers.make`` builds it for this env (its set tuned on this ground)."""
+    w = _walk(policy, 20.0)
     assert not w["fell"].any()
     assert w["time"][-1] == pytest.approx(20.0)
     assert w["stance_switched"].sum() >= 32
@@ -306,7 +334,7 @@ def test_model_based_controllers_walk_20_s_in_nominal(policy: str) -> None:
 
 def _time_walked(policy: str, scenario: str, seed: int) -> float:
     env = gym.make("ExoFaultContact-v0", scenario=scenario, duration=20.0)
-    pol = controllers.make(policy, env, params_path=_contact_set(policy))
+    pol = controllers.make(policy, env)
     obs, info = env.reset(seed=seed)
     pol.reset(seed=seed)
     done = False

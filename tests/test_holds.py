@@ -70,6 +70,7 @@ def test_parameter_file_spec_is_labelled_by_its_directory_and_brings_its_waist()
     spec = PolicySpec.parse(f'smc?params_path="{path}"')
     assert spec.params == {"params_path": path}
     assert spec.label == "smc[contact]"
+    assert PolicySpec.parse('smc?params_path="envs/params/smc.yaml"').label == "smc[pinned]"
     assert policy_env_kwargs(spec) == controllers.env_overrides("smc", path)
     env = gym.make("ExoFaultContact-v0", duration=0.1)
     pol = controllers.make("smc", env, params_path=path)
@@ -79,6 +80,40 @@ def test_parameter_file_spec_is_labelled_by_its_directory_and_brings_its_waist()
     assert prov["tuning"]["env_id"] == "ExoFaultContact-v0"
     for k, v in values.items():
         assert np.allclose(pol.params.vec(k) if isinstance(v, list) else getattr(pol.params, k), v)
+
+
+def test_shipped_sets_are_chosen_by_ground() -> None:
+    from exo_gym.controllers.params import params_dir
+
+    root = params_dir()
+    for name in ("ctc", "smc", "pftc", "aftc"):
+        assert controllers.shipped_param_path(name) == root / f"{name}.yaml"
+        assert controllers.shipped_param_path(name, "contact") == root / "contact" / f"{name}.yaml"
+    assert controllers.shipped_param_path("smc_oracle", "contact") == root / "contact" / "smc.yaml"
+    with pytest.raises(ValueError, match="ground must be one of"):
+        controllers.shipped_param_path("ctc", "ice")
+    # Specs without a file: the env settings of the ground's set (its tuned waist).
+    for name in ("ctc", "aftc"):
+        assert policy_env_kwargs(PolicySpec(name), "contact") == controllers.env_overrides(
+            name, root / "contact" / f"{name}.yaml")
+        assert policy_env_kwargs(PolicySpec(name), "contact") != policy_env_kwargs(
+            PolicySpec(name))
+
+
+def test_leaderboard_provenance_names_the_grounds_set() -> None:
+    from exo_gym.benchmark.commands_leaderboard import policy_source
+
+    assert policy_source("pftc", {}, "contact").startswith("envs/params/contact/pftc.yaml: ")
+    assert policy_source("pftc", {}).startswith("envs/params/pftc.yaml: ")
+    assert "ExoFaultContact-v0" in policy_source("pftc", {}, "contact")
+
+
+def test_tune_writes_into_the_grounds_parameter_directory() -> None:
+    from exo_gym.controllers.params import params_dir
+    from exo_gym.tuning.command import ground_params_dir
+
+    assert ground_params_dir("ExoFault-v0") == params_dir()
+    assert ground_params_dir("ExoFaultContact-v0") == params_dir() / "contact"
 
 
 def test_tune_command_line_names_the_env() -> None:

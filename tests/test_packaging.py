@@ -25,6 +25,11 @@ env = gym.make("ExoFault-v0", scenario="knee_loe50", duration=0.05)
 obs, info = env.reset(seed=0)
 for _ in range(10):
     obs, *_ = env.step(env.action_space.sample() * 0.0)
+from exo_gym.controllers import shipped_param_path
+for name in ("ctc", "smc", "pftc", "aftc"):
+    pinned, contact = shipped_param_path(name), shipped_param_path(name, "contact")
+    assert str(pinned).startswith(site) and pinned.name == name + ".yaml", pinned
+    assert str(contact).startswith(site) and contact.parent.name == "contact", contact
 print("ok", len(names))
 """
 

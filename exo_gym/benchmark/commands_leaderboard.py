@@ -106,12 +106,13 @@ def provenance(args: argparse.Namespace, suite: str, seeds: list[int],
     }
 
 
-def policy_source(name: str, params: dict[str, Any] | None = None) -> str:
+def policy_source(name: str, params: dict[str, Any] | None = None,
+                  ground: str = "pinned") -> str:
     """Where a policy's parameters come from, for the leaderboard's provenance.
 
-    Controllers: the shipped parameter file and how it was tuned (or code defaults, also
-    when ``params`` holds ``params_path=False``); SB3 agents: algorithm and training
-    budget from the agent's ``training.json``.
+    Controllers: the parameter file (by default the shipped set of ``ground``) and how
+    it was tuned (or code defaults, also when ``params`` holds ``params_path=False``);
+    SB3 agents: algorithm and training budget from the agent's ``training.json``.
     """
     import json
     from pathlib import Path
@@ -137,13 +138,14 @@ def policy_source(name: str, params: dict[str, Any] | None = None) -> str:
     pp = params.get("params_path") if params is not None else None
     if pp is False:
         return "code defaults (shipped parameter file not read, default waist)"
-    fname = controllers.param_file_name(name.split("?")[0])
-    path = Path(pp) if isinstance(pp, str) else params_dir() / f"{fname}.yaml"
-    if not path.exists():
+    path = (Path(pp) if isinstance(pp, str)
+            else controllers.shipped_param_path(name.split("?")[0], ground))
+    if path is None or not path.exists():
         return "code defaults"
     _, prov = read_param_file(path)
     tuning = prov.get("tuning")
-    where = str(pp) if isinstance(pp, str) else f"envs/params/{fname}.yaml"
+    where = (str(pp) if isinstance(pp, str)
+             else f"envs/params/{path.relative_to(params_dir()).as_posix()}")
     if not isinstance(tuning, dict):
         return f"{where} (untuned)"
     return (f"{where}: {tuning.get('sampler')} search, {tuning.get('trials')} trials on suite "
@@ -158,6 +160,7 @@ def run(args: argparse.Namespace) -> int:
     import json
     from pathlib import Path
 
+    from exo_gym.benchmark.episode import registered_ground
     from exo_gym.benchmark.leaderboard import write_leaderboard
     from exo_gym.benchmark.spec import PolicySpec
     from exo_gym.benchmark.sweep import run_sweep
@@ -182,8 +185,9 @@ def run(args: argparse.Namespace) -> int:
                    address=args.address, trace_seeds=seeds[:1], progress=not args.no_progress)
     scenario_names = sorted(df["scenario"].unique()) if len(df) else []
     prov = provenance(args, args.suite, seeds, [p.label for p in policies], scenario_names)
+    ground = registered_ground(args.env_id, env_kwargs(args))
     for p in policies:
-        prov[f"parameters of {p.label}"] = policy_source(p.name, p.params)
+        prov[f"parameters of {p.label}"] = policy_source(p.name, p.params, ground)
     out = Path(args.out)
     summary = write_leaderboard(df, out, prov, n_resamples=args.resamples,
                                 seed=args.bootstrap_seed)

@@ -94,11 +94,46 @@ def make_policy(spec: PolicySpec, env: Any) -> Any:
     return controllers.make(name, env, **params)
 
 
-def policy_env_kwargs(spec: PolicySpec) -> dict[str, Any]:
+def registered_ground(env_id: str = DEFAULT_ENV_ID,
+                      env_kwargs: Mapping[str, Any] | None = None) -> str:
+    """The ground an env id with these keyword arguments simulates.
+
+    Parameters
+    ----------
+    env_id : str
+        Registered id (``"module:Id"`` imports ``module`` first).
+    env_kwargs : mapping, optional
+        ``gym.make`` keyword arguments; a ``ground`` there wins over the registration's.
+
+    Returns
+    -------
+    str
+        ``"pinned"`` or ``"contact"``.
+    """
+    import gymnasium as gym
+
+    import exo_gym  # noqa: F401  (registers ExoFault-v0)
+
+    if ":" in env_id:
+        module, _, env_id = env_id.partition(":")
+        importlib.import_module(module)
+    registered = dict(gym.spec(env_id).kwargs or {})
+    return str({**registered, **dict(env_kwargs or {})}.get("ground", "pinned"))
+
+
+def policy_env_kwargs(spec: PolicySpec, ground: str = "pinned") -> dict[str, Any]:
     """Env settings that come with a controller's shipped parameter set (else {}).
 
     A tuned controller carries the waist trajectory it was tuned with (see
     :func:`exo_gym.controllers.env_overrides`); explicit sweep ``env_kwargs`` win.
+
+    Parameters
+    ----------
+    spec : PolicySpec
+        The policy.
+    ground : {"pinned", "contact"}
+        The env's ground, which picks the shipped set when the spec names none
+        (:func:`exo_gym.controllers.shipped_param_path`).
     """
     if spec.name.startswith(SB3_PREFIX) or ":" in spec.name:
         return {}
@@ -107,13 +142,7 @@ def policy_env_kwargs(spec: PolicySpec) -> dict[str, Any]:
         return {}  # the code defaults: no shipped parameter file, no tuned waist
     from exo_gym import controllers
 
-    if isinstance(pp, str):
-        return controllers.env_overrides(spec.name, pp)
-
-    try:
-        return controllers.env_overrides(spec.name)
-    except KeyError:
-        return {}
+    return controllers.env_overrides(spec.name, pp if isinstance(pp, str) else None, ground)
 
 
 def compact_trace(record: EpisodeRecord) -> dict[str, np.ndarray]:
@@ -150,7 +179,9 @@ def execute(
         ``metrics`` (name -> float), ``meta`` (``uses_ground_truth``, ``n_steps``,
         ``dt``, ``fault_onsets``), ``trace`` (dict of arrays, or None).
     """
-    env = make_env(scenario, {**policy_env_kwargs(spec), **dict(env_kwargs or {})}, env_id)
+    ground = registered_ground(env_id, env_kwargs)
+    env = make_env(scenario, {**policy_env_kwargs(spec, ground), **dict(env_kwargs or {})},
+                   env_id)
     try:
         policy = make_policy(spec, env)
         name = scenario if isinstance(scenario, str) else getattr(scenario, "name", "")

@@ -39,7 +39,8 @@ DOUBLE_PHASE = 0.04
 
 
 def hold(policy: str, which: str, *, defaults: bool = True, duration_s: float = 2.0,
-         pulse_nm: float = 30.0, params: dict[str, Any] | None = None) -> dict[str, Any]:
+         pulse_nm: float = 30.0, params: dict[str, Any] | None = None,
+         params_path: str | Path | None = None) -> dict[str, Any]:
     """Run one posture hold.
 
     Parameters
@@ -49,13 +50,16 @@ def hold(policy: str, which: str, *, defaults: bool = True, duration_s: float = 
     which : str
         One of :data:`HOLDS`.
     defaults : bool
-        True: the controller's code defaults; False: its shipped parameter file.
+        True: the controller's code defaults; False: its shipped parameter set for the
+        contact ground (``envs/params/contact/<name>.yaml``).
     duration_s : float
         Hold length (s); the pulse comes at half of it.
     pulse_nm : float
         Torque pulse (N m) on the stance ankle for one control period.
     params : dict, optional
         Parameter overrides passed to ``controllers.make``.
+    params_path : str or Path, optional
+        Another parameter file (wins over ``defaults``).
 
     Returns
     -------
@@ -73,7 +77,8 @@ def hold(policy: str, which: str, *, defaults: bool = True, duration_s: float = 
     # model of double support follows the gait phase, which a hold does not have).
     env = ExoFaultContactEnv(scenario="nominal", duration=duration_s + 1.0,
                              terminate_on_fall=False, double_support="pinned")
-    pol = controllers.make(policy, env, params_path=not defaults, **(params or {}))
+    source = params_path if params_path is not None else not defaults
+    pol = controllers.make(policy, env, params_path=source, **(params or {}))
     env.reset(seed=0)
     pol.reset(seed=0)
     ph = env.physics
@@ -120,21 +125,28 @@ LEAK_PER_S = 5.0
 
 
 def table(policies: list[str], progress: bool = True) -> str:
-    """Markdown table of every hold for every policy: code defaults, shipped sets, and for
+    """Markdown table of every hold for every policy: code defaults, the sets tuned on the
+    contact ground (``envs/params/contact``) and on ExoFault-v0 (``envs/params``), and for
     the integral sliding-mode controllers the code defaults with ``integral_leak``."""
     from tqdm import tqdm
 
-    jobs: list[tuple[str, bool, dict[str, Any], str]] = []
+    from exo_gym import controllers
+
+    jobs: list[tuple[str, bool, dict[str, Any], str | Path | None, str]] = []
     for p in policies:
-        jobs += [(p, True, {}, "code defaults"), (p, False, {}, "shipped set")]
+        pinned = controllers.shipped_param_path(p)
+        jobs += [(p, True, {}, None, "code defaults"),
+                 (p, False, {}, None, "contact set")]
+        if pinned is not None:
+            jobs.append((p, False, {}, pinned, "pinned set"))
         if p in ("pftc", "aftc"):
-            jobs.append((p, True, {"integral_leak": LEAK_PER_S},
+            jobs.append((p, True, {"integral_leak": LEAK_PER_S}, None,
                          f"code defaults, integral_leak {LEAK_PER_S:g}/s"))
     rows = []
-    for p, d, extra, label in tqdm(jobs, desc="holds", disable=not progress):
+    for p, d, extra, path, label in tqdm(jobs, desc="holds", disable=not progress):
         cells = []
         for which in HOLDS:
-            r = hold(p, which, defaults=d, params=extra)
+            r = hold(p, which, defaults=d, params=extra, params_path=path)
             mark = "stable" if r["stable"] else "**unstable**"
             cells.append(f"{mark} ({r['max_speed_rad_s']:.3g} rad/s, {r['error_deg']:.3g} deg)")
         rows.append(f"| {p} | {label} | " + " | ".join(cells) + " |")

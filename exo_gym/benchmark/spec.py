@@ -72,7 +72,9 @@ class PolicySpec:
     label : str, optional
         Display name in tables (default: ``name``, with a short hash if params are set;
         ``name[defaults]`` for ``params_path=false``, a controller on its code defaults;
-        ``name[dir]`` for ``params_path="<dir>/<name>.yaml"``, another parameter file).
+        ``name[dir]`` for ``params_path="<dir>/<name>.yaml"``, another parameter file;
+        ``name[pinned]`` for a set directly in ``envs/params``, those tuned on the pinned
+        stance foot of ``ExoFault-v0``).
     """
 
     name: str
@@ -88,7 +90,8 @@ class PolicySpec:
             if pp is False:
                 label = f"{self.name}[defaults]"
             elif isinstance(pp, str):
-                label = f"{self.name}[{Path(pp).parent.name}]"
+                where = Path(pp).parent.name
+                label = f"{self.name}[{'pinned' if where == 'params' else where}]"
             else:
                 label = self.name if not self.params else f"{self.name}[{self.param_hash[:6]}]"
             object.__setattr__(self, "label", label)

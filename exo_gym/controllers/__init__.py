@@ -12,8 +12,10 @@
 Each returns an object with ``reset(seed=None)``, ``predict(obs, state=None,
 episode_start=None, deterministic=True) -> (action, state)``, ``observe_info(info)``
 (call it after every ``env.step``; only the oracle uses it) and ``diagnostics()``.
-Parameters come from the code defaults, overridden by ``envs/params/<name>.yaml``
-when present, overridden by the keyword arguments.
+Parameters come from the code defaults, overridden by the shipped parameter set of the
+env's ground when present (:func:`shipped_param_path`: ``envs/params/<name>.yaml`` for
+the pinned stance foot of ``ExoFault-v0``, ``envs/params/contact/<name>.yaml`` for the
+floor of ``ExoFaultContact-v0``), overridden by the keyword arguments.
 """
 
 from __future__ import annotations
@@ -51,6 +53,49 @@ def controller_class(name: str) -> type[Controller]:
         raise ValueError(f"unknown controller {name!r}; allowed: {', '.join(REGISTRY)}") from None
 
 
+GROUND_PARAM_DIRS: dict[str, str] = {"pinned": "", "contact": "contact"}
+"""Ground -> sub-directory of ``envs/params`` holding the sets tuned on that ground."""
+
+
+def env_ground(env: Any) -> str:
+    """The ground of an env: ``"pinned"`` or ``"contact"`` (its ``config.ground``).
+
+    Parameters
+    ----------
+    env : gymnasium.Env
+        An exo_gym env, wrapped or not; an env without an exo_gym config counts as
+        ``"pinned"``.
+    """
+    cfg = getattr(getattr(env, "unwrapped", env), "config", None)
+    return str(getattr(cfg, "ground", "pinned"))
+
+
+def shipped_param_path(name: str, ground: str = "pinned") -> Path | None:
+    """The shipped parameter set a controller starts from on a ground.
+
+    Parameters
+    ----------
+    name : str
+        Controller name (one of :func:`available`).
+    ground : {"pinned", "contact"}
+        ``"contact"``: ``envs/params/contact/<file>.yaml`` (the set tuned on the floor)
+        when present, else the pinned set; ``"pinned"``: ``envs/params/<file>.yaml``.
+
+    Returns
+    -------
+    Path or None
+        The file, or None when the controller has no shipped set (code defaults).
+    """
+    from exo_gym.controllers.params import params_dir
+
+    if ground not in GROUND_PARAM_DIRS:
+        raise ValueError(f"ground must be one of {tuple(GROUND_PARAM_DIRS)}, got {ground!r}")
+    fname = f"{param_file_name(name)}.yaml"
+    sub = GROUND_PARAM_DIRS[ground]
+    candidates = ([params_dir() / sub / fname] if sub else []) + [params_dir() / fname]
+    return next((path for path in candidates if path.exists()), None)
+
+
 def make(name: str, env: Any, *, params_path: str | Path | bool | None = True,
          **params: Any) -> Controller:
     """Build a controller for an env.
@@ -63,8 +108,10 @@ def make(name: str, env: Any, *, params_path: str | Path | bool | None = True,
         The env it will control (reads ``unwrapped.nominal``, ``.dt``,
         ``.observation_structure``).
     params_path : str, Path, bool or None
-        ``True`` (default): start from ``envs/params/<name>.yaml`` when it exists;
-        a path: that file; ``False``/``None``: code defaults only.
+        ``True`` (default): start from the shipped set of the env's ground,
+        :func:`shipped_param_path` (``envs/params/contact/<name>.yaml`` on
+        ``ExoFaultContact-v0``, ``envs/params/<name>.yaml`` on ``ExoFault-v0``) when it
+        exists; a path: that file; ``False``/``None``: code defaults only.
     **params
         Parameter overrides (names of the controller's ``Params`` dataclass; unknown
         names raise ValueError). Gains accept a scalar or 7 per-joint values.
@@ -75,6 +122,8 @@ def make(name: str, env: Any, *, params_path: str | Path | bool | None = True,
         A reset controller.
     """
     cls = controller_class(name)
+    if params_path is True:
+        params_path = shipped_param_path(name, env_ground(env)) or False
     return cls(env, resolve(cls.Params, param_file_name(name), params, params_path))
 
 
@@ -83,7 +132,7 @@ def param_file_name(name: str) -> str:
     return str(getattr(controller_class(name), "param_file", name))
 
 
-def env_overrides(name: str, path: str | Path | None = None) -> dict:
+def env_overrides(name: str, path: str | Path | None = None, ground: str = "pinned") -> dict:
     """Environment settings a controller's shipped parameter set comes with.
 
     A tuned set may carry the waist trajectory it was tuned with (``env:
@@ -95,18 +144,21 @@ def env_overrides(name: str, path: str | Path | None = None) -> dict:
     name : str
         Controller name.
     path : str or Path, optional
-        Another parameter file than the shipped ``envs/params/<name>.yaml``.
+        Another parameter file than the shipped set of ``ground``.
+    ground : {"pinned", "contact"}
+        Without ``path``: whose shipped set (:func:`shipped_param_path`).
 
     Returns
     -------
     dict
         ``gym.make`` keyword arguments ({} when the file or the section is absent).
     """
-    from exo_gym.controllers.params import params_dir, read_param_file
+    from exo_gym.controllers.params import read_param_file
 
-    path = Path(path) if path is not None else params_dir() / f"{param_file_name(name)}.yaml"
-    if not path.exists():
+    shipped = shipped_param_path(name, ground) if path is None else Path(path)
+    if shipped is None or not shipped.exists():
         return {}
+    path = shipped
     _, provenance = read_param_file(path)
     env = provenance.get("env") or {}
     if not isinstance(env, dict):
@@ -115,7 +167,8 @@ def env_overrides(name: str, path: str | Path | None = None) -> dict:
 
 
 __all__ = [
-    "AFTC", "CTC", "PFTC", "REGISTRY", "SMC", "AFTCParams", "CTCParams", "Controller",
+    "AFTC", "CTC", "GROUND_PARAM_DIRS", "PFTC", "REGISTRY", "SMC", "AFTCParams", "CTCParams", "Controller",
     "Measurement", "PFTCParams", "ParamsBase", "SMCOracle", "SMCParams", "SearchDim",
-    "available", "controller_class", "env_overrides", "make", "param_file_name",
+    "available", "controller_class", "env_ground", "env_overrides", "make", "param_file_name",
+    "shipped_param_path",
 ]

@@ -256,7 +256,8 @@ def calibrate_scenario(scenario: str = "nominal", seeds: Iterable[int] = (0, 1, 
         The environment (``ExoFault-v0`` or ``ExoFaultContact-v0``).
     params_path : str or Path, optional
         The AFTC parameter file the thresholds are for (its gains and waist profile are
-        used, and it is the file written); default ``envs/params/aftc.yaml``.
+        used, and it is the file written); default the shipped set of ``env_id``'s ground
+        (``envs/params/aftc.yaml``, ``envs/params/contact/aftc.yaml``).
     **aftc_params
         Gains of the AFTC that will use the thresholds.
 
@@ -268,14 +269,21 @@ def calibrate_scenario(scenario: str = "nominal", seeds: Iterable[int] = (0, 1, 
     import gymnasium as gym
 
     import exo_gym  # noqa: F401  (registers ExoFault-v0)
-    from exo_gym.controllers import env_overrides, make
+    from exo_gym.benchmark.episode import registered_ground
+    from exo_gym.controllers import GROUND_PARAM_DIRS, env_overrides, make, shipped_param_path
 
+    ground = registered_ground(env_id)
+    # Default: the shipped set of the env's ground (envs/params/contact/aftc.yaml on the
+    # floor), or the code defaults, the thresholds then written where that set belongs.
+    shipped = shipped_param_path("aftc", ground) if params_path is None else Path(params_path)
+    target = shipped or params_dir() / GROUND_PARAM_DIRS[ground] / "aftc.yaml"
+    source: Path | bool = shipped if shipped is not None else False
     # The env the AFTC's parameter set comes with (its tuned waist trajectory).
-    kwargs: dict[str, Any] = {**env_overrides("aftc", params_path), "scenario": scenario}
+    kwargs: dict[str, Any] = {**(env_overrides("aftc", shipped) if shipped else {}),
+                              "scenario": scenario}
     if duration is not None:
         kwargs["duration"] = duration
     seeds = [int(s) for s in seeds]
-    source: str | Path | bool = params_path if params_path is not None else True
     thr = calibrate_thresholds(lambda: gym.make(env_id, **kwargs),
                                lambda env: make("aftc", env, params_path=source, **aftc_params),
                                seeds, margin=margin, warmup_s=warmup_s)
@@ -284,7 +292,7 @@ def calibrate_scenario(scenario: str = "nominal", seeds: Iterable[int] = (0, 1, 
 
         card = load_scenario(scenario)
         noisy = _is_noisy(card)
-        store_thresholds(thr, params_path,
+        store_thresholds(thr, target,
                          key="fdi_threshold_noisy" if noisy else "fdi_threshold",
                          scenario=scenario, seeds=seeds, margin=margin,
                          warmup_s=warmup_s, duration_s=duration, aftc_params=aftc_params,

@@ -69,14 +69,16 @@ stance passes to it (its pinned model then has half the blend weight)."""
 class ExoFaultContactEnv(ExoFaultEnv):
     """The exoskeleton with a floating base and foot-floor contact.
 
-    Keyword arguments: those of :class:`exo_gym.env.config.EnvConfig`; ``ground`` is
-    forced to ``"contact"``.
+    Keyword arguments: those of :class:`exo_gym.env.config.EnvConfig`; ``ground``, if
+    given, must be ``"contact"``.
     """
 
     physics: ContactPhysics  # type: ignore[assignment]
 
     def __init__(self, **kwargs: Any) -> None:
-        kwargs["ground"] = "contact"
+        if kwargs.setdefault("ground", "contact") != "contact":
+            raise ValueError(f"ground of ExoFaultContact-v0 must be 'contact' (use ExoFault-v0 "
+                             f"for the pinned stance foot), got {kwargs['ground']!r}")
         super().__init__(**kwargs)
         cfg = self.config
         self.balance = (Simbicon(self.reference, cd=cfg.simbicon_cd, cv=cfg.simbicon_cv,

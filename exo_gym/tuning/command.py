@@ -346,7 +346,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--write-params", action="store_true",
                         help="write the best trial to PARAMS_DIR/POLICY.yaml")
     parser.add_argument("--params-dir", default=None,
-                        help="directory of parameter files (default: the package's envs/params)")
+                        help="directory of parameter files (default: the package's shipped "
+                             "sets of the env's ground: envs/params, or envs/params/contact "
+                             "for ExoFaultContact-v0)")
     parser.add_argument("--env-id", default="ExoFault-v0",
                         help="environment to tune on (default ExoFault-v0)")
     parser.add_argument("--start-from", default=None, metavar="FILE",
@@ -415,6 +417,19 @@ def untuned_file_params(policy: str, params_dir: str | Path | None = None) -> di
     return {k: v for k, v in values.items() if k not in tuned}
 
 
+def ground_params_dir(env_id: str) -> Path:
+    """The shipped parameter sets' directory for the ground of ``env_id``.
+
+    ``envs/params`` for ``ExoFault-v0`` (pinned stance foot), ``envs/params/contact`` for
+    ``ExoFaultContact-v0`` (see :func:`exo_gym.controllers.shipped_param_path`).
+    """
+    from exo_gym.benchmark.episode import registered_ground
+    from exo_gym.controllers import GROUND_PARAM_DIRS
+    from exo_gym.controllers.params import params_dir as shipped_dir
+
+    return shipped_dir() / GROUND_PARAM_DIRS[registered_ground(env_id)]
+
+
 def run(args: argparse.Namespace) -> int:
     """Run ``exo-gym tune``; returns the exit code."""
     from exo_gym.controllers import available
@@ -426,6 +441,8 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--duration must be > 0 s, got {args.duration!r}")
     if args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers!r}")
+    env_id = getattr(args, "env_id", "ExoFault-v0")
+    params_dir = args.params_dir if args.params_dir is not None else ground_params_dir(env_id)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     storage = args.storage or f"sqlite:///{out / 'tuning.db'}"
@@ -433,8 +450,8 @@ def run(args: argparse.Namespace) -> int:
     problem = TuningProblem(
         args.policy, select_episodes(args.suite, args.episodes_per_trial, args.scenario),
         {"duration": float(args.duration)}, args.grouping, float(args.waist_bound),
-        base_params=untuned_file_params(args.policy, args.params_dir),
-        env_id=getattr(args, "env_id", "ExoFault-v0"),
+        base_params=untuned_file_params(args.policy, params_dir),
+        env_id=env_id,
         start_from=getattr(args, "start_from", None))
     study = tune(problem, args.trials, sampler=args.sampler, seed=args.seed, storage=storage,
                  study_name=name, store_dir=out / "episodes" / name, workers=args.workers,
@@ -444,7 +461,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"{name}: {summary['trials']} trials, best {summary['objective']:.4f} "
           f"(trial {summary['best_trial']}), defaults {summary['default_objective']}")
     if args.write_params:
-        path = write_tuned_params(study, command_line(args), args.params_dir, storage=storage,
+        path = write_tuned_params(study, command_line(args), params_dir, storage=storage,
                                   suite=args.suite)
         print(f"wrote {path}")
     sys.stdout.flush()
