@@ -167,8 +167,8 @@ def env_overrides(name: str, path: str | Path | None = None, ground: str = "pinn
 
 
 __all__ = [
-    "AFTC", "CTC", "GROUND_PARAM_DIRS", "PFTC", "REGISTRY", "SMC", "AFTCParams", "CTCParams", "Controller",
-    "Measurement", "PFTCParams", "ParamsBase", "SMCOracle", "SMCParams", "SearchDim",
-    "available", "controller_class", "env_ground", "env_overrides", "make", "param_file_name",
-    "shipped_param_path",
+    "AFTC", "CTC", "GROUND_PARAM_DIRS", "PFTC", "REGISTRY", "SMC", "AFTCParams", "CTCParams",
+    "Controller", "Measurement", "PFTCParams", "ParamsBase", "SMCOracle", "SMCParams",
+    "SearchDim", "available", "controller_class", "env_ground", "env_overrides", "make",
+    "param_file_name", "shipped_param_path",
 ]
