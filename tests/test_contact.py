@@ -325,7 +325,8 @@ def test_controllers_start_from_the_sets_tuned_on_this_ground(policy: str) -> No
 @pytest.mark.parametrize("policy", ["ctc", "pftc", "aftc"])
 def test_model_based_controllers_walk_20_s_in_nominal(policy: str) -> None:
     """Acceptance: 20 s, at least 16 strides, no fall, harness off, each controller as
-    ``controllers.make`` builds it for this env (its set tuned on this ground)."""
+    ``controllers.make`` builds it for this env (its set tuned on this ground; the env on
+    its defaults, without the waist trajectory the set was tuned with)."""
     w = _walk(policy, 20.0)
     assert not w["fell"].any()
     assert w["time"][-1] == pytest.approx(20.0)
@@ -333,7 +334,10 @@ def test_model_based_controllers_walk_20_s_in_nominal(policy: str) -> None:
 
 
 def _time_walked(policy: str, scenario: str, seed: int) -> float:
-    env = gym.make("ExoFaultContact-v0", scenario=scenario, duration=20.0)
+    """Time walked as the contact leaderboard runs it: the set of this ground and the env
+    settings (tuned waist) that come with it."""
+    env = gym.make("ExoFaultContact-v0", scenario=scenario, duration=20.0,
+                   **controllers.env_overrides(policy, ground="contact"))
     pol = controllers.make(policy, env)
     obs, info = env.reset(seed=seed)
     pol.reset(seed=seed)
@@ -346,13 +350,13 @@ def _time_walked(policy: str, scenario: str, seed: int) -> float:
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=False, reason=(
-    "measured (results/contact/leaderboard.md): in knee_loe50 every contact-tuned set "
-    "falls; the AFTC at 4.6 s, after the PFTC (4.4 s) but before the SMC (5.5 s), on "
-    "every seed (the scenario has no random draw)"))
+    "measured (results/contact/leaderboard.md): in knee_loe50 every set falls but the "
+    "oracle SMC's; the AFTC at 4.6 s, after the PFTC (4.4 s) but before the SMC (5.5 s), "
+    "on every seed (the scenario has no random draw)"))
 @pytest.mark.parametrize("seed", range(5))
 def test_aftc_walks_as_long_as_pftc_and_smc_with_a_knee_fault(seed: int) -> None:
     """Acceptance: in knee_loe50 the AFTC keeps walking at least as long as the PFTC and
-    the SMC (contact-tuned sets), for each of 5 seeds."""
+    the SMC (each as ``controllers.make`` builds it here), for each of 5 seeds."""
     t = {p: _time_walked(p, "knee_loe50", seed) for p in ("aftc", "pftc", "smc")}
     assert t["aftc"] >= max(t["pftc"], t["smc"]), t
 
