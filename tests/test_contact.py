@@ -333,6 +333,32 @@ def test_model_based_controllers_walk_20_s_in_nominal(policy: str) -> None:
     assert w["stance_switched"].sum() >= 32
 
 
+@pytest.mark.slow
+def test_aftc_thresholds_calibrated_here_raise_no_alarm_in_nominal() -> None:
+    """The contact set's noise-free thresholds (2 x the largest fault-free residual of
+    10 s of nominal walking) stay clear of the residual over 20 s, and a hip bias of the
+    paper's size is detected."""
+    from exo_gym.controllers.params import read_param_file
+
+    _, prov = read_param_file(CONTACT_SETS / "aftc.yaml")
+    assert prov["fdi_threshold_provenance"]["env_id"] == "ExoFaultContact-v0"
+    for scenario, alarm in (("nominal", False), ("hip_bias", True)):
+        env = gym.make("ExoFaultContact-v0", scenario=scenario, duration=8.0 if alarm else 20.0,
+                       **controllers.env_overrides("aftc", ground="contact"))
+        pol = controllers.make("aftc", env)
+        obs, info = env.reset(seed=0)
+        pol.reset(seed=0)
+        done = False
+        while not done:
+            obs, _, term, trunc, info = env.step(pol.predict(obs)[0])
+            done = term or trunc
+        assert not info["fell"]
+        d = pol.diagnostics()
+        assert (d["detection_time"] is not None) == alarm, (scenario, d["detection_time"])
+        if alarm:
+            assert d["detection_time"] > 3.0 and d["isolated_joint"] == "hip_r", d
+
+
 def _time_walked(policy: str, scenario: str, seed: int) -> float:
     """Time walked as the contact leaderboard runs it: the set of this ground and the env
     settings (tuned waist) that come with it."""

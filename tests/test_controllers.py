@@ -503,6 +503,19 @@ def test_calibrate_and_store_thresholds(tmp_path: Path) -> None:
                              policy_factory, seeds=[0])
 
 
+def test_calibration_refuses_an_episode_that_ends_in_a_fall() -> None:
+    class Falls(FakeEnv):
+        def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+            obs, r, _, trunc, info = super().step(action)
+            fell = self.k == 100
+            return obs, r, fell, trunc, {**info, "fell": fell}
+
+    with pytest.raises(ValueError, match=r"run to their end: seed 3 terminated at step 100 "
+                                         r"\(fell=True"):
+        calibrate_thresholds(lambda: Falls(duration=0.6), lambda env: C.make(
+            "aftc", env, params_path=False), seeds=[3])
+
+
 # ============================================================== full environment
 def run_env(name: str, scenario: object, seed: int = 0, duration: float | None = None,
             **params: object) -> dict:

@@ -157,7 +157,9 @@ def calibrate_thresholds(env_factory: Callable[[], Any], policy_factory: Callabl
     Raises
     ------
     ValueError
-        On bad arguments, or if any actuator fault is active during an episode.
+        On bad arguments, if any actuator fault is active during an episode, or if an
+        episode terminates (a fall or a diverged simulation: the residual of a falling
+        body is not the fault-free residual the thresholds must clear).
     """
     if not margin > 1.0:
         raise ValueError(f"margin must be > 1, got {margin}")
@@ -185,7 +187,13 @@ def calibrate_thresholds(env_factory: Callable[[], Any], policy_factory: Callabl
                 if policy.time_s >= warmup_s:
                     peak = np.maximum(peak, np.abs(diag["fdi_residual"]))
                 step += 1
-                if terminated or truncated:
+                if terminated:
+                    raise ValueError(
+                        f"calibration needs fault-free episodes that run to their end: seed "
+                        f"{seed} terminated at step {step} (fell={info.get('fell')}, "
+                        f"diverged={info.get('diverged')}); the AFTC with these gains does "
+                        f"not walk this scenario")
+                if truncated:
                     break
     finally:
         env.close()
@@ -332,8 +340,9 @@ if __name__ == "__main__":
     parser.add_argument("--env-id", default="ExoFault-v0",
                         help="environment (default ExoFault-v0)")
     parser.add_argument("--params", default=None,
-                        help="AFTC parameter file to calibrate and write "
-                             "(default envs/params/aftc.yaml)")
+                        help="AFTC parameter file to calibrate and write (default the "
+                             "shipped set of the env's ground: envs/params/aftc.yaml, or "
+                             "envs/params/contact/aftc.yaml for ExoFaultContact-v0)")
     a = parser.parse_args()
     result = calibrate_scenario(a.scenario, a.seeds, a.margin, a.warmup_s, a.duration,
                                 store=not a.no_store, env_id=a.env_id, params_path=a.params)

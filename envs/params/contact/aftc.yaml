@@ -15,6 +15,14 @@ params:
   observer_lipschitz: 43.85442066711229
   accel_source: observer
   sigma: 3.6471891473602316
+  fdi_threshold:
+  - 8.4172
+  - 9.2399
+  - 12.6324
+  - 10.0295
+  - 7.8441
+  - 11.6392
+  - 14.8809
 env:
   waist_profile:
   - 0.09341472331628539
@@ -66,3 +74,20 @@ tuning:
     --duration 6.0 --episodes-per-trial 4 --grouping shared --waist-bound 0.05 --workers
     2 --executor local --write-params --params-dir envs/params/contact --env-id ExoFaultContact-v0
     --start-from envs/params/aftc.yaml
+fdi_threshold_provenance:
+  procedure: 'calibrate_thresholds: margin x max fault-free |residual| after warm-up'
+  scenario: nominal
+  seeds:
+  - 10
+  - 11
+  - 12
+  - 13
+  - 14
+  - 15
+  - 16
+  - 17
+  margin: 2.0
+  warmup_s: 0.5
+  duration_s: null
+  aftc_params: {}
+  env_id: ExoFaultContact-v0
