@@ -31,7 +31,8 @@ lint: $(STAMP)
 	$(VENV)/bin/mypy exo_gym
 
 leaderboard: $(STAMP)
-	MUJOCO_GL=egl $(VENV)/bin/exo-gym leaderboard --suite paper --seeds 5 $(POLICIES) --out results
+	MUJOCO_GL=egl $(VENV)/bin/exo-gym leaderboard --suite paper --seeds 5 $(POLICIES) \
+	  --section results/contact --out results
 
 # The contact ground: model-based controllers only (the RL agents were trained on ExoFault-v0),
 # each with the set it starts from on this ground (envs/params/contact, tuned there with the same

@@ -14,7 +14,9 @@ from exo_gym.benchmark.leaderboard import (
     DAGGER,
     OVERALL,
     bootstrap_mean_ci,
+    section,
     summarize,
+    time_walked,
     write_leaderboard,
 )
 from exo_gym.benchmark.metrics import DIRECTION, METRIC_NAMES
@@ -92,6 +94,16 @@ def test_written_files_mark_oracles_and_carry_provenance(tmp_path: Path) -> None
     assert set(csv["metric"]) == set(METRIC_NAMES)
 
 
+def test_time_walked_is_the_fall_time_or_the_episode_length() -> None:
+    df = pd.DataFrame({"label": ["p", "p", "q"], "scenario": ["s", "s", "s"],
+                       "seed": [0, 1, 0], "time_to_fall_s": [3.25, np.nan, 0.5],
+                       "n_steps": [3250, 10000, 500], "dt": [1e-3, 1e-3, 1e-3]})
+    w = time_walked(df)
+    np.testing.assert_allclose(w["walked_s"], [3.25, 10.0, 0.5])
+    assert list(w["fell"]) == [True, False, True]
+    np.testing.assert_allclose(w["length_s"], 10.0)
+
+
 def test_parse_seeds() -> None:
     assert parse_seeds("3") == [0, 1, 2]
     assert parse_seeds("5-7") == [5, 6, 7]
@@ -120,3 +132,14 @@ def test_leaderboard_command_end_to_end(tmp_path: Path, capsys) -> None:
     second = pd.read_csv(out / "leaderboard.csv")
     pd.testing.assert_frame_equal(first, second)
     assert "8 episodes" in capsys.readouterr().out
+    assert "### Time walked" in md and "| `bias_knee_r` | `clean` |" in md
+    # Another leaderboard summarises this one in a section of its own.
+    other = tmp_path / "other"
+    with_section = [a if a != str(out) else str(other) for a in args] + ["--section", str(out)]
+    assert main(with_section) == 0
+    md2 = (other / "leaderboard.md").read_text()
+    assert md2.count("### Time walked") == 2 and f"(`{out.as_posix()}/`)" in md2
+    assert f"--section {out}" in md2
+    assert section(out)[0].startswith(f"## `{SYN_ID}`")
+    with pytest.raises(ValueError, match=r"--section .*no leaderboard\.csv"):
+        main([*with_section[:-1], str(tmp_path / "missing")])

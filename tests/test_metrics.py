@@ -203,6 +203,33 @@ def test_recorder_grows_and_handles_late_values() -> None:
     assert len(df) == 5 and "fault.active_knee_r" in df.columns
 
 
+def test_recorder_follows_info_whose_keys_change() -> None:
+    """Rows after a key appears, vanishes or is renamed (same count) land in the right
+    columns; missing values are the fill values, nested mappings stay flattened."""
+    rec = Recorder(capacity=1)
+    infos = [
+        {"a": 0.0, "b": 1.0, "fault": {"x": 1.0}},
+        {"a": 1.0, "b": 2.0, "fault": {"x": 2.0}},
+        {"a": 2.0, "c": 3.0, "fault": {"x": 3.0}},                # b renamed to c
+        {"a": 3.0, "c": 4.0, "fault": {"x": 4.0, "y": True}},     # nested key added
+        {"a": 4.0, "c": 5.0, "d": "s", "fault": {"y": False, "z": 1.0}},  # x renamed to z
+        {"a": 5.0, "c": 6.0, "d": "t", "fault": {"y": False, "z": 2.0}},
+    ]
+    for k, info in enumerate(infos):
+        rec.add(np.zeros(2), np.zeros(7), info, {"e": float(k)} if k != 2 else {"f": 1.0})
+    out = rec.finish()
+    nan = np.nan
+    np.testing.assert_array_equal(out["a"], np.arange(6.0))
+    np.testing.assert_array_equal(out["b"], [1.0, 2.0, nan, nan, nan, nan])
+    np.testing.assert_array_equal(out["c"], [nan, nan, 3.0, 4.0, 5.0, 6.0])
+    np.testing.assert_array_equal(out["fault.x"], [1.0, 2.0, 3.0, 4.0, nan, nan])
+    np.testing.assert_array_equal(out["fault.y"], [False, False, False, True, False, False])
+    np.testing.assert_array_equal(out["fault.z"], [nan, nan, nan, nan, 1.0, 2.0])
+    assert list(out["d"]) == ["", "", "", "", "s", "t"]
+    np.testing.assert_array_equal(out["diag.e"], [0.0, 1.0, nan, 3.0, 4.0, 5.0])
+    np.testing.assert_array_equal(out["diag.f"], [nan, nan, 1.0, nan, nan, nan])
+
+
 def test_rollout_is_deterministic_and_calls_observe_info_every_step() -> None:
     env = make_env("bias_knee_r", {"duration": 0.5, "encoder_std": 1e-3}, SYN_ID)
     policy = make_policy(PolicySpec(synthetic.POLICY, {"observer": True}), env)

@@ -41,6 +41,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--bootstrap-seed", type=int, default=0, metavar="S",
                         help="bootstrap seed (default 0)")
     parser.add_argument("--no-figures", action="store_true", help="skip the figures")
+    parser.add_argument("--section", action="append", default=None, metavar="DIR",
+                        help="append another leaderboard directory's overall table and time "
+                             "walked (e.g. results/contact; repeatable)")
 
 
 def _suite_seeds(seeds: Any) -> list[int]:
@@ -66,6 +69,8 @@ def command_line(args: argparse.Namespace) -> str:
         parts += ["--resamples", str(args.resamples)]
     if args.bootstrap_seed:
         parts += ["--bootstrap-seed", str(args.bootstrap_seed)]
+    for d in getattr(args, "section", None) or []:
+        parts += ["--section", os.fspath(d)]
     parts += ["--out", os.fspath(args.out)]
     return shlex.join(parts)
 
@@ -168,6 +173,10 @@ def run(args: argparse.Namespace) -> int:
     check_common(args)
     if args.resamples < 1:
         raise ValueError(f"--resamples must be >= 1, got {args.resamples}")
+    for d in args.section or []:
+        if not (Path(d) / "leaderboard.csv").is_file():
+            raise ValueError(f"--section {d}: no leaderboard.csv there (write that "
+                             f"leaderboard first, e.g. make leaderboard-contact)")
     scenarios: list[Any] = split_list(args.scenario)
     suite_policies: list[str] = []
     seeds = parse_seeds(args.seeds) if args.seeds is not None else []
@@ -190,7 +199,7 @@ def run(args: argparse.Namespace) -> int:
         prov[f"parameters of {p.label}"] = policy_source(p.name, p.params, ground)
     out = Path(args.out)
     summary = write_leaderboard(df, out, prov, n_resamples=args.resamples,
-                                seed=args.bootstrap_seed)
+                                seed=args.bootstrap_seed, sections=args.section or ())
     (out / "provenance.json").write_text(json.dumps(prov, indent=2) + "\n", encoding="utf-8")
     written = [out / "leaderboard.md", out / "leaderboard.csv"]
     if not args.no_figures:

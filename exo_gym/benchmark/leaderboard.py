@@ -11,6 +11,12 @@ Ranks: 1 = best, by mean, in the direction of :data:`~exo_gym.benchmark.metrics.
 (ties share the lower rank; a NaN mean gets no rank). Oracles -- policies that read
 ground truth (``uses_ground_truth``) -- are marked with a dagger and excluded from the
 ranking: they bound what perfect fault knowledge buys, they are not competitors.
+
+Time walked: per episode the time of the fall, or the episode's length when it did not
+fall; the table gives, per policy and scenario, its mean over seeds and how many seeds
+fell. Sections (``sections=``): another result directory's overall table and time walked
+(e.g. the contact ground's, ``results/contact``), read from its ``leaderboard.csv``,
+``provenance.json`` and episode store.
 """
 
 from __future__ import annotations
@@ -180,9 +186,124 @@ def _table(summary: Any, scenario: str, metrics: Sequence[str], order: list[str]
     return lines
 
 
+def _order(summary: Any) -> tuple[list[str], Any, Any]:
+    """Policies by mean rank (then name), the ranks and the oracle flags."""
+    ranks = mean_rank(summary)
+    policies = sorted(summary["policy"].unique(), key=lambda p: (ranks.get(p, np.inf), p))
+    oracle = summary.groupby("policy")["oracle"].any() if len(summary) else {}
+    return policies, ranks, oracle
+
+
+def _overall(summary: Any, policies: list[str], ranks: Any, oracle: Any) -> list[str]:
+    lines = ["| policy | mean rank | " + " | ".join(f"`{m}`" for m in HEADLINE) + " |",
+             "|---|---|" + "---|" * len(HEADLINE)]
+    sel = summary[summary["scenario"] == OVERALL].set_index(["metric", "policy"])
+    for p in policies:
+        r = ranks.get(p, np.nan)
+        cells = [_cell(sel.loc[(m, p)]) if (m, p) in sel.index else "--" for m in HEADLINE]
+        lines.append(f"| {_name(p, bool(oracle[p]))} | {_fmt(r)} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def time_walked(results: Any) -> Any:
+    """Time walked per episode: the time of the fall, else the episode's length.
+
+    Parameters
+    ----------
+    results : pandas.DataFrame
+        Stored episodes (``label``, ``scenario``, ``seed``, ``time_to_fall_s``,
+        ``n_steps``, ``dt``).
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``label``, ``scenario``, ``seed``, ``walked_s`` (s), ``fell`` (bool) and
+        ``length_s`` (s, the longest episode of the scenario: what walking through
+        means).
+    """
+    df = results[["label", "scenario", "seed"]].copy()
+    end = results["n_steps"].to_numpy(float) * results["dt"].to_numpy(float)
+    fall = results["time_to_fall_s"].to_numpy(float)
+    df["fell"] = np.isfinite(fall)
+    df["walked_s"] = np.where(df["fell"], fall, end)
+    df["length_s"] = df.assign(end=end).groupby("scenario")["end"].transform("max")
+    return df
+
+
+def _walked(results: Any, policies: list[str], oracle: Any) -> list[str]:
+    w = time_walked(results)
+    scenarios = sorted(w["scenario"].unique())
+    lines = ["| policy | " + " | ".join(f"`{s}`" for s in scenarios) + " |",
+             "|---|" + "---|" * len(scenarios)]
+    cell: dict[tuple[str, str], str] = {}
+    for (label, scenario), g in w.groupby(["label", "scenario"]):
+        fell, n = int(g["fell"].sum()), len(g)
+        mean = float(g["walked_s"].mean())
+        lo, hi = float(g["walked_s"].min()), float(g["walked_s"].max())
+        spread = "" if hi - lo < 0.05 else f", {lo:.3g}-{hi:.3g}"
+        cell[(label, scenario)] = (f"{mean:.3g}" if fell == 0
+                                   else f"{mean:.3g} ({fell}/{n} fell{spread})")
+    for p in policies:
+        cells = [cell.get((p, s), "--") for s in scenarios]
+        lines.append(f"| {_name(p, bool(oracle[p]))} | " + " | ".join(cells) + " |")
+    length = ", ".join(f"`{s}` {v:g} s" for s, v in
+                       w.groupby("scenario")["length_s"].max().items())
+    return [*lines, "", f"Time walked (s): mean over seeds of the time of the fall, or the "
+            f"episode's length ({length}) without one; `k/n fell`: seeds that fell, with "
+            f"the range when they differ.", ""]
+
+
+def section(directory: str | Path) -> list[str]:
+    """Markdown section summarising another leaderboard directory.
+
+    Parameters
+    ----------
+    directory : str or Path
+        Output directory of ``exo-gym leaderboard`` (``leaderboard.csv``,
+        ``provenance.json`` and the episode store), e.g. ``results/contact``.
+
+    Returns
+    -------
+    list of str
+        Lines: a heading with the env id, where the full tables are, the command, the
+        overall table and the time walked.
+
+    Raises
+    ------
+    ValueError
+        If the directory holds no leaderboard.
+    """
+    import json
+
+    import pandas as pd
+
+    from exo_gym.benchmark.store import load_results
+
+    d = Path(directory)
+    if not (d / "leaderboard.csv").is_file() or not (d / "provenance.json").is_file():
+        raise ValueError(f"section {str(d)!r}: no leaderboard.csv and provenance.json there "
+                         f"(run its exo-gym leaderboard first)")
+    prov = json.loads((d / "provenance.json").read_text(encoding="utf-8"))
+    summary = pd.read_csv(d / "leaderboard.csv")
+    results = load_results(d)
+    labels = [p.strip() for p in str(prov.get("policies", "")).split(",") if p.strip()]
+    keep = results["code_version"] == prov.get("code_version")
+    if labels:
+        keep &= results["label"].isin(labels)
+    policies, ranks, oracle = _order(summary)
+    env_id = prov.get("env_id", "ExoFault-v0")
+    return [f"## `{env_id}`: suite `{prov.get('suite', '?')}` (`{d.as_posix()}/`)", "",
+            f"The overall table and the time walked of `{d.as_posix()}/leaderboard.md`, which "
+            f"has every scenario's table and the provenance (code version "
+            f"`{prov.get('code_version', '?')}`, {prov.get('date', '')}). Command: "
+            f"`{prov.get('command', '?')}`.", "",
+            "### Overall", "", *_overall(summary, policies, ranks, oracle), "",
+            "### Time walked", "", *_walked(results[keep], policies, oracle)]
+
+
 def write_leaderboard(
     results: Any, out_dir: str | Path, provenance: Mapping[str, Any],
-    n_resamples: int = 2000, seed: int = 0,
+    n_resamples: int = 2000, seed: int = 0, sections: Sequence[str | Path] = (),
 ) -> Any:
     """Write ``leaderboard.md`` and ``leaderboard.csv`` into ``out_dir``.
 
@@ -195,19 +316,20 @@ def write_leaderboard(
         Shown verbatim (versions, suite, seeds, date, command...).
     n_resamples, seed : int
         Bootstrap settings (see :func:`summarize`).
+    sections : sequence of str or Path
+        Other leaderboard directories summarised at the end (:func:`section`).
 
     Returns
     -------
     pandas.DataFrame
         The summary written to the CSV.
     """
+    extra = [line for d in sections for line in section(d)]  # fail before writing
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     summary = summarize(results, n_resamples=n_resamples, seed=seed)
     summary.to_csv(out / "leaderboard.csv", index=False, float_format="%.6g")
-    ranks = mean_rank(summary)
-    policies = sorted(summary["policy"].unique(), key=lambda p: (ranks.get(p, np.inf), p))
-    oracle = summary.groupby("policy")["oracle"].any() if len(summary) else {}
+    policies, ranks, oracle = _order(summary)
     lines = ["# exo_gym leaderboard", ""]
     lines += ["Mean over seeds with a 95 % bootstrap interval `mean [low, high]` and the rank"
               " among non-oracle policies in brackets (1 = best; the `best` column says"
@@ -216,15 +338,10 @@ def write_leaderboard(
     if any(bool(oracle[p]) for p in policies):
         lines += [f"{DAGGER} Oracle: reads the true fault from the simulator (ground truth)."
                   " Shown as a bound on what perfect fault knowledge buys; not ranked.", ""]
-    lines += ["## Overall", "", "| policy | mean rank | "
-              + " | ".join(f"`{m}`" for m in HEADLINE) + " |",
-              "|---|---|" + "---|" * len(HEADLINE)]
-    sel = summary[summary["scenario"] == OVERALL].set_index(["metric", "policy"])
-    for p in policies:
-        r = ranks.get(p, np.nan)
-        cells = [_cell(sel.loc[(m, p)]) if (m, p) in sel.index else "--" for m in HEADLINE]
-        lines.append(f"| {_name(p, bool(oracle[p]))} | {_fmt(r)} | " + " | ".join(cells) + " |")
+    lines += ["## Overall", "", *_overall(summary, policies, ranks, oracle)]
     lines += ["", f"Mean rank: average rank over {', '.join(HEADLINE)}.", ""]
+    if len(results) and {"n_steps", "dt", "time_to_fall_s"} <= set(results.columns):
+        lines += ["### Time walked", "", *_walked(results, policies, oracle)]
     lines += ["### All metrics, all scenarios pooled", ""]
     lines += [*_table(summary, OVERALL, METRIC_NAMES, policies), ""]
     for scenario in sorted(s for s in summary["scenario"].unique() if s != OVERALL):
@@ -234,5 +351,6 @@ def write_leaderboard(
     lines += [f"* {k}: `{v}`" for k, v in provenance.items()] + [""]
     lines += ["Metric definitions and units: `exo_gym/benchmark/metrics.py` (module docstring).",
               ""]
+    lines += extra
     (out / "leaderboard.md").write_text("\n".join(lines), encoding="utf-8")
     return summary

@@ -2,9 +2,12 @@
 
 A :class:`Recorder` receives one step at a time (observation, action, ``info`` dict,
 policy diagnostics) and writes each value into a column (one ``ndarray`` per key, shape
-``(capacity, *value_shape)``, grown by doubling), so recording costs a handful of
-``ndarray.__setitem__`` calls per step rather than a dict copy. :meth:`Recorder.finish`
-returns an :class:`EpisodeRecord`, the input of :mod:`exo_gym.benchmark.metrics`.
+``(capacity, *value_shape)``, grown by doubling), so recording costs one
+``ndarray.__setitem__`` per value rather than a dict copy. The first step's keys are
+turned into a plan (the column of every ``info`` and diagnostics entry, nested ones
+included); later steps with the same keys follow it without building a column name,
+and a step whose keys differ takes the general path. :meth:`Recorder.finish` returns an
+:class:`EpisodeRecord`, the input of :mod:`exo_gym.benchmark.metrics`.
 
 Column names: ``obs``, ``action``, every ``info`` key (nested ``fault`` entries become
 ``fault.active``, ``fault.type``, ``fault.torque_added``, ``fault.sensor_error``) and every
@@ -36,11 +39,12 @@ _COMPONENT_NAMES: dict[str, tuple[str, ...]] = {
 class _Column:
     """One growable column; allocated on the first non-``None`` value."""
 
-    __slots__ = ("data", "kind")
+    __slots__ = ("data", "fill", "kind")
 
     def __init__(self) -> None:
         self.data: np.ndarray | None = None
         self.kind = ""  # "num", "bool", "str"
+        self.fill: Any = None
 
     def allocate(self, value: Any, capacity: int) -> None:
         # Rows before the first non-None value keep the fill value (NaN, False or "").
@@ -55,12 +59,12 @@ class _Column:
             self.kind, dtype, fill = "num", np.float64, np.nan
         else:
             self.kind, dtype, fill = "str", object, ""
+        self.fill = fill
         self.data = np.full((capacity, *arr.shape), fill, dtype=dtype)
 
     def grow(self, capacity: int) -> None:
         assert self.data is not None
-        fill: Any = {"str": "", "bool": False, "num": np.nan}[self.kind]
-        new = np.full((capacity, *self.data.shape[1:]), fill, dtype=self.data.dtype)
+        new = np.full((capacity, *self.data.shape[1:]), self.fill, dtype=self.data.dtype)
         new[: self.data.shape[0]] = self.data
         self.data = new
 
@@ -140,6 +144,25 @@ class EpisodeRecord:
         return df
 
 
+@dataclass(frozen=True)
+class _Plan:
+    """Where each entry of a mapping goes: ``(key, sub-key or None, column)``."""
+
+    size: int
+    nested: tuple[tuple[str, int], ...]
+    entries: tuple[tuple[str, str | None, _Column], ...]
+
+    def matches(self, mapping: Mapping[str, Any]) -> bool:
+        """Same number of entries at both levels (a renamed key shows as a KeyError)."""
+        if len(mapping) != self.size:
+            return False
+        for key, size in self.nested:
+            value = mapping.get(key)
+            if not isinstance(value, Mapping) or len(value) != size:
+                return False
+        return True
+
+
 class Recorder:
     """Collects one episode step by step into preallocated columns.
 
@@ -156,18 +179,59 @@ class Recorder:
         self._capacity = int(capacity)
         self._cols: dict[str, _Column] = {}
         self._n = 0
+        # Plans of the info and diagnostics mappings: ((key, sub-key or None, column), ...)
+        # with the sizes that identify the mappings they were made from.
+        self._info_plan: _Plan | None = None
+        self._diag_plan: _Plan | None = None
 
-    def _put(self, key: str, value: Any) -> None:
-        col = self._cols.get(key)
+    def _column(self, name: str) -> _Column:
+        col = self._cols.get(name)
         if col is None:
-            col = self._cols[key] = _Column()
-        if col.data is None:
+            col = self._cols[name] = _Column()
+        return col
+
+    def _put(self, col: _Column, value: Any) -> None:
+        data = col.data
+        if data is None:
             if value is None:
                 return
             col.allocate(value, self._capacity)
-        if value is None:
-            value = {"str": "", "bool": False, "num": np.nan}[col.kind]
-        col.data[self._n] = value  # type: ignore[index]
+            data = col.data
+        data[self._n] = col.fill if value is None else value  # type: ignore[index]
+
+    def _plan(self, mapping: Mapping[str, Any], prefix: str) -> _Plan:
+        # info's nested mappings (``fault``) are flattened; diagnostics values are not.
+        flatten = not prefix
+        entries: list[tuple[str, str | None, _Column]] = []
+        sizes: list[tuple[str, int]] = []
+        for key, value in mapping.items():
+            if flatten and isinstance(value, Mapping):
+                sizes.append((key, len(value)))
+                entries += [(key, sub, self._column(f"{prefix}{key}.{sub}")) for sub in value]
+            else:
+                entries.append((key, None, self._column(f"{prefix}{key}")))
+        return _Plan(len(mapping), tuple(sizes), tuple(entries))
+
+    def _record(self, mapping: Mapping[str, Any], plan: _Plan | None, prefix: str) -> _Plan:
+        """Write one mapping's values by its plan (made anew if the keys changed)."""
+        if plan is None or not plan.matches(mapping):
+            plan = self._plan(mapping, prefix)
+        put, n = self._put, self._n
+        try:
+            for key, sub, col in plan.entries:
+                value = mapping[key] if sub is None else mapping[key][sub]
+                data = col.data
+                if data is None or value is None:
+                    put(col, value)
+                else:
+                    data[n] = value
+        except KeyError:
+            # Same sizes, other keys: write the row again by a fresh plan (the entries
+            # written before the missing key get the same values again).
+            plan = self._plan(mapping, prefix)
+            for key, sub, col in plan.entries:
+                put(col, mapping[key] if sub is None else mapping[key][sub])
+        return plan
 
     def add(
         self,
@@ -198,19 +262,13 @@ class Recorder:
                 if col.data is not None:
                     col.grow(self._capacity)
         put = self._put
-        put("obs", obs)
-        put("action", action)
+        put(self._column("obs"), obs)
+        put(self._column("action"), action)
         if reward is not None:
-            put("reward", reward)
-        for key, value in info.items():
-            if isinstance(value, Mapping):
-                for sub, v in value.items():
-                    put(f"{key}.{sub}", v)
-            else:
-                put(key, value)
+            put(self._column("reward"), reward)
+        self._info_plan = self._record(info, self._info_plan, "")
         if diagnostics:
-            for key, value in diagnostics.items():
-                put(f"diag.{key}", value)
+            self._diag_plan = self._record(diagnostics, self._diag_plan, "diag.")
         self._n += 1
 
     def finish(self, meta: Mapping[str, Any] | None = None) -> EpisodeRecord:
