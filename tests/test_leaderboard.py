@@ -102,6 +102,7 @@ def test_time_walked_is_the_fall_time_or_the_episode_length() -> None:
     np.testing.assert_allclose(w["walked_s"], [3.25, 10.0, 0.5])
     assert list(w["fell"]) == [True, False, True]
     np.testing.assert_allclose(w["length_s"], 10.0)
+    assert time_walked(df[df["seed"] == 0])["length_s"].isna().all()  # every episode fell
 
 
 def test_parse_seeds() -> None:

@@ -218,15 +218,16 @@ def time_walked(results: Any) -> Any:
     -------
     pandas.DataFrame
         ``label``, ``scenario``, ``seed``, ``walked_s`` (s), ``fell`` (bool) and
-        ``length_s`` (s, the longest episode of the scenario: what walking through
-        means).
+        ``length_s`` (s, the longest episode of the scenario that did not fall: what
+        walking through means; NaN if every episode fell).
     """
     df = results[["label", "scenario", "seed"]].copy()
     end = results["n_steps"].to_numpy(float) * results["dt"].to_numpy(float)
     fall = results["time_to_fall_s"].to_numpy(float)
     df["fell"] = np.isfinite(fall)
     df["walked_s"] = np.where(df["fell"], fall, end)
-    df["length_s"] = df.assign(end=end).groupby("scenario")["end"].transform("max")
+    through = df.assign(end=np.where(df["fell"], np.nan, end))
+    df["length_s"] = through.groupby("scenario")["end"].transform("max")
     return df
 
 
@@ -246,11 +247,12 @@ def _walked(results: Any, policies: list[str], oracle: Any) -> list[str]:
     for p in policies:
         cells = [cell.get((p, s), "--") for s in scenarios]
         lines.append(f"| {_name(p, bool(oracle[p]))} | " + " | ".join(cells) + " |")
-    length = ", ".join(f"`{s}` {v:g} s" for s, v in
-                       w.groupby("scenario")["length_s"].max().items())
+    lengths = w.groupby("scenario")["length_s"].max().dropna()
+    length = f" ({', '.join(f'`{s}` {v:g} s' for s, v in lengths.items())})" if len(
+        lengths) else ""
     return [*lines, "", f"Time walked (s): mean over seeds of the time of the fall, or the "
-            f"episode's length ({length}) without one; `k/n fell`: seeds that fell, with "
-            f"the range when they differ.", ""]
+            f"episode's length{length} without one; `k/n fell`: seeds that fell, with the "
+            f"range when they differ.", ""]
 
 
 def section(directory: str | Path) -> list[str]:
