@@ -503,6 +503,27 @@ def test_calibrate_and_store_thresholds(tmp_path: Path) -> None:
                              policy_factory, seeds=[0])
 
 
+def test_calibrate_command_writes_the_thresholds_it_prints(tmp_path: Path, capsys) -> None:
+    import shutil
+
+    from exo_gym.cli import main
+    from exo_gym.controllers import shipped_param_path
+    from exo_gym.controllers.params import read_param_file
+
+    target = tmp_path / "aftc.yaml"
+    shutil.copy(shipped_param_path("aftc"), target)
+    assert main(["calibrate", "--seeds", "0", "--duration", "1.0", "--margin", "2.0",
+                 "--params", str(target), "--no-progress"]) == 0
+    import ast
+
+    printed = ast.literal_eval(capsys.readouterr().out.strip().splitlines()[-1])
+    values, prov = read_param_file(target)
+    assert list(printed) == list(JOINT_NAMES)
+    np.testing.assert_allclose(list(printed.values()), values["fdi_threshold"], atol=1e-3)
+    assert prov["fdi_threshold_provenance"]["margin"] == 2.0
+    assert prov["fdi_threshold_provenance"]["seeds"] == [0]
+
+
 def test_calibration_refuses_an_episode_that_ends_in_a_fall() -> None:
     class Falls(FakeEnv):
         def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:

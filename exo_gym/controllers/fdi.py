@@ -14,11 +14,12 @@ set (``envs/params/aftc.yaml``), with their provenance: key ``fdi_threshold`` fo
 noise-free card, ``fdi_threshold_noisy`` for a card with torque noise or model
 uncertainty (the AFTC picks the set matching its env's card, ``fdi_condition``).
 :func:`calibrate_scenario` does both for a fault-free scenario card of ExoFault-v0;
-from a shell: ``python -m exo_gym.controllers.fdi --scenario nominal --seeds 0 1 2``.
+from a shell: ``exo-gym calibrate --scenario nominal --seeds 0 1 2``.
 """
 
 from __future__ import annotations
 
+import argparse
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
@@ -127,7 +128,8 @@ class FaultDetector:
 
 def calibrate_thresholds(env_factory: Callable[[], Any], policy_factory: Callable[[Any], Any],
                          seeds: Iterable[int], margin: float = 1.5, warmup_s: float = 0.5,
-                         floor_nm: float = 0.5, max_steps: int | None = None) -> np.ndarray:
+                         floor_nm: float = 0.5, max_steps: int | None = None,
+                         progress: bool = False) -> np.ndarray:
     """Detection thresholds from fault-free episodes: margin x the largest residual.
 
     Parameters
@@ -148,6 +150,8 @@ def calibrate_thresholds(env_factory: Callable[[], Any], policy_factory: Callabl
         Lowest threshold returned (N m), so that a noise-free run cannot give T = 0.
     max_steps : int, optional
         Cap on steps per episode (default: until termination or truncation).
+    progress : bool
+        Show a progress bar over the seeds.
 
     Returns
     -------
@@ -173,8 +177,10 @@ def calibrate_thresholds(env_factory: Callable[[], Any], policy_factory: Callabl
     env = env_factory()
     policy = policy_factory(env)
     peak = np.zeros(N_JOINTS)
+    from tqdm import tqdm
+
     try:
-        for seed in seeds:
+        for seed in tqdm(seeds, desc="calibration episodes", disable=not progress):
             obs, _ = env.reset(seed=seed)
             policy.reset(seed=seed)
             step = 0
@@ -246,7 +252,7 @@ def calibrate_scenario(scenario: str = "nominal", seeds: Iterable[int] = (0, 1, 
                        margin: float = 1.5, warmup_s: float = 0.5,
                        duration: float | None = None, store: bool = True,
                        env_id: str = "ExoFault-v0", params_path: str | Path | None = None,
-                       **aftc_params: Any) -> np.ndarray:
+                       progress: bool = False, **aftc_params: Any) -> np.ndarray:
     """Calibrate the AFTC thresholds on a fault-free scenario (and store them).
 
     Parameters
@@ -266,6 +272,8 @@ def calibrate_scenario(scenario: str = "nominal", seeds: Iterable[int] = (0, 1, 
         The AFTC parameter file the thresholds are for (its gains and waist profile are
         used, and it is the file written); default the shipped set of ``env_id``'s ground
         (``envs/params/aftc.yaml``, ``envs/params/contact/aftc.yaml``).
+    progress : bool
+        Show a progress bar over the seeds.
     **aftc_params
         Gains of the AFTC that will use the thresholds.
 
@@ -294,7 +302,7 @@ def calibrate_scenario(scenario: str = "nominal", seeds: Iterable[int] = (0, 1, 
     seeds = [int(s) for s in seeds]
     thr = calibrate_thresholds(lambda: gym.make(env_id, **kwargs),
                                lambda env: make("aftc", env, params_path=source, **aftc_params),
-                               seeds, margin=margin, warmup_s=warmup_s)
+                               seeds, margin=margin, warmup_s=warmup_s, progress=progress)
     if store:
         from exo_gym.faults import load_scenario
 
@@ -327,15 +335,18 @@ def is_noisy_scenario(env: Any) -> bool | None:
     return _is_noisy(card)
 
 
-if __name__ == "__main__":
-    import argparse
-
-    parser = argparse.ArgumentParser(description="Calibrate the AFTC detection thresholds.")
-    parser.add_argument("--scenario", default="nominal", help="fault-free scenario card")
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    parser.add_argument("--margin", type=float, default=1.5)
-    parser.add_argument("--warmup-s", type=float, default=0.5)
-    parser.add_argument("--duration", type=float, default=None)
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Register ``exo-gym calibrate`` options."""
+    parser.add_argument("--scenario", default="nominal",
+                        help="fault-free scenario card (default nominal)")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2],
+                        help="episode seeds (default 0 1 2)")
+    parser.add_argument("--margin", type=float, default=1.5,
+                        help="multiplier (> 1) on the largest fault-free residual (default 1.5)")
+    parser.add_argument("--warmup-s", type=float, default=0.5,
+                        help="residuals before this time (s) are ignored (default 0.5)")
+    parser.add_argument("--duration", type=float, default=None,
+                        help="episode length in s (default: the card's)")
     parser.add_argument("--no-store", action="store_true", help="print only")
     parser.add_argument("--env-id", default="ExoFault-v0",
                         help="environment (default ExoFault-v0)")
@@ -343,7 +354,19 @@ if __name__ == "__main__":
                         help="AFTC parameter file to calibrate and write (default the "
                              "shipped set of the env's ground: envs/params/aftc.yaml, or "
                              "envs/params/contact/aftc.yaml for ExoFaultContact-v0)")
-    a = parser.parse_args()
-    result = calibrate_scenario(a.scenario, a.seeds, a.margin, a.warmup_s, a.duration,
-                                store=not a.no_store, env_id=a.env_id, params_path=a.params)
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``exo-gym calibrate``: print the thresholds (N m per joint), store them."""
+    result = calibrate_scenario(args.scenario, args.seeds, args.margin, args.warmup_s,
+                                args.duration, store=not args.no_store, env_id=args.env_id,
+                                params_path=args.params, progress=not args.no_progress)
     print(dict(zip(JOINT_NAMES, np.round(result, 3).tolist(), strict=True)))
+    return 0
+
+
+if __name__ == "__main__":
+    _parser = argparse.ArgumentParser(description="Calibrate the AFTC detection thresholds.")
+    add_arguments(_parser)
+    raise SystemExit(run(_parser.parse_args()))
