@@ -165,10 +165,10 @@ def run(args: argparse.Namespace) -> int:
     import json
     from pathlib import Path
 
-    from exo_gym.benchmark.episode import registered_ground
     from exo_gym.benchmark.leaderboard import write_leaderboard
     from exo_gym.benchmark.spec import PolicySpec
     from exo_gym.benchmark.sweep import run_sweep
+    from exo_gym.controllers import registered_ground
 
     check_common(args)
     if args.resamples < 1:

@@ -16,6 +16,7 @@ from exo_gym.benchmark.metrics import compute_metrics
 from exo_gym.benchmark.record import EpisodeRecord
 from exo_gym.benchmark.runner import rollout
 from exo_gym.benchmark.spec import SB3_PREFIX, PolicySpec
+from exo_gym.controllers import registered_ground
 
 DEFAULT_ENV_ID = "ExoFault-v0"
 
@@ -92,33 +93,6 @@ def make_policy(spec: PolicySpec, env: Any) -> Any:
     from exo_gym import controllers
 
     return controllers.make(name, env, **params)
-
-
-def registered_ground(env_id: str = DEFAULT_ENV_ID,
-                      env_kwargs: Mapping[str, Any] | None = None) -> str:
-    """The ground an env id with these keyword arguments simulates.
-
-    Parameters
-    ----------
-    env_id : str
-        Registered id (``"module:Id"`` imports ``module`` first).
-    env_kwargs : mapping, optional
-        ``gym.make`` keyword arguments; a ``ground`` there wins over the registration's.
-
-    Returns
-    -------
-    str
-        ``"pinned"`` or ``"contact"``.
-    """
-    import gymnasium as gym
-
-    import exo_gym  # noqa: F401  (registers ExoFault-v0)
-
-    if ":" in env_id:
-        module, _, env_id = env_id.partition(":")
-        importlib.import_module(module)
-    registered = dict(gym.spec(env_id).kwargs or {})
-    return str({**registered, **dict(env_kwargs or {})}.get("ground", "pinned"))
 
 
 def policy_env_kwargs(spec: PolicySpec, ground: str = "pinned") -> dict[str, Any]:

@@ -20,6 +20,8 @@ floor of ``ExoFaultContact-v0``), overridden by the keyword arguments.
 
 from __future__ import annotations
 
+import importlib
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -68,6 +70,33 @@ def env_ground(env: Any) -> str:
     """
     cfg = getattr(getattr(env, "unwrapped", env), "config", None)
     return str(getattr(cfg, "ground", "pinned"))
+
+
+def registered_ground(env_id: str = "ExoFault-v0",
+                      env_kwargs: Mapping[str, Any] | None = None) -> str:
+    """The ground an env id with these keyword arguments simulates.
+
+    Parameters
+    ----------
+    env_id : str
+        Registered id (``"module:Id"`` imports ``module`` first).
+    env_kwargs : mapping, optional
+        ``gym.make`` keyword arguments; a ``ground`` there wins over the registration's.
+
+    Returns
+    -------
+    str
+        ``"pinned"`` or ``"contact"``.
+    """
+    import gymnasium as gym
+
+    import exo_gym  # noqa: F401  (registers ExoFault-v0)
+
+    if ":" in env_id:
+        module, _, env_id = env_id.partition(":")
+        importlib.import_module(module)
+    registered = dict(gym.spec(env_id).kwargs or {})
+    return str({**registered, **dict(env_kwargs or {})}.get("ground", "pinned"))
 
 
 def shipped_param_path(name: str, ground: str = "pinned") -> Path | None:
@@ -170,5 +199,5 @@ __all__ = [
     "AFTC", "CTC", "GROUND_PARAM_DIRS", "PFTC", "REGISTRY", "SMC", "AFTCParams", "CTCParams",
     "Controller", "Measurement", "PFTCParams", "ParamsBase", "SMCOracle", "SMCParams",
     "SearchDim", "available", "controller_class", "env_ground", "env_overrides", "make",
-    "param_file_name", "shipped_param_path",
+    "param_file_name", "registered_ground", "shipped_param_path",
 ]

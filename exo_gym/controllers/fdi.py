@@ -285,8 +285,13 @@ def calibrate_scenario(scenario: str = "nominal", seeds: Iterable[int] = (0, 1, 
     import gymnasium as gym
 
     import exo_gym  # noqa: F401  (registers ExoFault-v0)
-    from exo_gym.benchmark.episode import registered_ground
-    from exo_gym.controllers import GROUND_PARAM_DIRS, env_overrides, make, shipped_param_path
+    from exo_gym.controllers import (
+        GROUND_PARAM_DIRS,
+        env_overrides,
+        make,
+        registered_ground,
+        shipped_param_path,
+    )
 
     ground = registered_ground(env_id)
     # Default: the shipped set of the env's ground (envs/params/contact/aftc.yaml on the

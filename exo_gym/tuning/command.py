@@ -423,8 +423,7 @@ def ground_params_dir(env_id: str) -> Path:
     ``envs/params`` for ``ExoFault-v0`` (pinned stance foot), ``envs/params/contact`` for
     ``ExoFaultContact-v0`` (see :func:`exo_gym.controllers.shipped_param_path`).
     """
-    from exo_gym.benchmark.episode import registered_ground
-    from exo_gym.controllers import GROUND_PARAM_DIRS
+    from exo_gym.controllers import GROUND_PARAM_DIRS, registered_ground
     from exo_gym.controllers.params import params_dir as shipped_dir
 
     return shipped_dir() / GROUND_PARAM_DIRS[registered_ground(env_id)]
