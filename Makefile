@@ -5,8 +5,8 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 QUICK_OUT ?= scratch/quick
 # Every controller and every committed RL agent.
-POLICIES := --policy ctc --policy smc --policy smc_oracle --policy pftc --policy aftc \
-	$(foreach a,$(sort $(wildcard baselines/agents/*/model.zip)),--policy sb3:$(a))
+POLICIES := --policy ctc --policy smc --policy smc_oracle --policy pftc --policy pftc_oracle \
+	--policy aftc --policy aftc_oracle $(foreach a,$(sort $(wildcard baselines/agents/*/model.zip)),--policy sb3:$(a))
 
 .PHONY: run test test-slow lint leaderboard leaderboard-contact perf wheel-check clean
 
@@ -38,7 +38,8 @@ leaderboard: $(STAMP)
 # each with the set it starts from on this ground (envs/params/contact, tuned there with the same
 # budget for each), its code defaults and its set tuned on ExoFault-v0 (name[pinned]); then the
 # posture holds and the double-support figure.
-CONTACT_POLICIES := --policy ctc --policy smc --policy smc_oracle --policy pftc --policy aftc \
+CONTACT_POLICIES := --policy ctc --policy smc --policy smc_oracle --policy pftc \
+	--policy pftc_oracle --policy aftc --policy aftc_oracle \
 	--policy 'ctc?params_path=false' --policy 'smc?params_path=false' \
 	--policy 'pftc?params_path=false' --policy 'aftc?params_path=false' \
 	--policy 'ctc?params_path="envs/params/ctc.yaml"' \

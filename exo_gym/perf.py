@@ -56,9 +56,11 @@ def quick_leaderboard_command(out: str | Path, root: str | Path = ".") -> list[s
     agent under ``root/baselines/agents``), writing to ``out``."""
     import sys
 
+    from exo_gym.benchmark.commands_leaderboard import DEFAULT_POLICIES
+
     cmd = [sys.executable, "-m", "exo_gym.cli", "leaderboard", "--suite", "paper", "--seeds",
            "2", "--duration", "4", "--out", str(out), "--no-progress"]
-    for name in ("ctc", "smc", "smc_oracle", "pftc", "aftc"):
+    for name in DEFAULT_POLICIES:
         cmd += ["--policy", name]
     for model in sorted(Path(root).glob("baselines/agents/*/model.zip")):
         cmd += ["--policy", f"sb3:{model.as_posix()}"]

@@ -303,7 +303,8 @@ def test_sliding_mode_on_code_defaults_walks_20_s_in_nominal() -> None:
 CONTACT_SETS = Path(__file__).resolve().parents[1] / "envs" / "params" / "contact"
 
 
-@pytest.mark.parametrize("policy", ["ctc", "smc", "smc_oracle", "pftc", "aftc"])
+@pytest.mark.parametrize("policy", ["ctc", "smc", "smc_oracle", "pftc", "pftc_oracle", "aftc",
+                                    "aftc_oracle"])
 def test_controllers_start_from_the_sets_tuned_on_this_ground(policy: str) -> None:
     """``controllers.make(name, env)`` on the contact ground reads
     ``envs/params/contact/<file>.yaml``, on ExoFault-v0 ``envs/params/<file>.yaml``."""

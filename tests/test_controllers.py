@@ -8,6 +8,7 @@ at the end (marked slow where they take long).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from collections.abc import Callable
 from pathlib import Path
@@ -24,7 +25,7 @@ from exo_gym.joints import JOINT_INDEX, JOINT_NAMES, N_JOINTS
 STRUCT = {"q": slice(0, 7), "dq": slice(7, 14), "q_ref": slice(14, 21),
           "dq_ref": slice(21, 28), "ddq_ref": slice(28, 35), "phase": slice(35, 37),
           "stance": slice(37, 38)}
-NAMES = ("ctc", "smc", "smc_oracle", "pftc", "aftc")
+NAMES = ("ctc", "smc", "smc_oracle", "pftc", "pftc_oracle", "aftc", "aftc_oracle")
 Fault = Callable[[float, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
 
@@ -147,7 +148,7 @@ def test_make_predict_shape_and_sb3_signature(name: str) -> None:
     assert np.all(np.abs(action) <= env.nominal.torque_limits)
     batched, _ = pol.predict(obs[None, :])
     assert batched.shape == (1, N_JOINTS)
-    assert pol.uses_ground_truth == (name == "smc_oracle")
+    assert pol.uses_ground_truth == name.endswith("_oracle")
 
 
 def test_unknown_names_and_parameters_are_rejected() -> None:
@@ -361,19 +362,83 @@ def test_smc_chatters_more_than_the_terminal_sliding_controllers() -> None:
     assert tv["smc"] > 3.0 * tv["pftc"] and tv["smc"] > 3.0 * tv["aftc"], tv
 
 
-def test_oracle_cancels_a_constant_bias_exactly_after_one_step() -> None:
-    # tau_oracle = tau_smc - bias (one step late): from the second step on the plant sees
-    # exactly the fault-free SMC torque, so the trajectories coincide up to the first step.
-    bias = 30.0
-    faulty = FakeEnv(duration=0.5, fault=bias_fault("knee_r", bias, onset=0.0))
-    clean = FakeEnv(duration=0.5)
-    oracle = rollout(faulty, C.make("smc_oracle", faulty))
-    plain = rollout(clean, C.make("smc", clean))
-    smc_faulty = rollout(faulty, C.make("smc", faulty))
-    gap_oracle = np.abs(oracle["e"] - plain["e"]).max()
-    gap_smc = np.abs(smc_faulty["e"] - plain["e"]).max()
-    assert gap_oracle < 0.05 * gap_smc
-    np.testing.assert_allclose(oracle["diag"][-1]["fault_cancelled"][JOINT_INDEX["knee_r"]], bias)
+@pytest.mark.parametrize(("oracle_name", "law"), [("smc_oracle", "smc"), ("pftc_oracle", "pftc")])
+def test_oracle_cancels_a_constant_bias_exactly_after_one_step(oracle_name: str, law: str) -> None:
+    # tau_oracle = tau_law - bias (one step late): the plant sees the bias unopposed for
+    # the first period after onset, then exactly the law's torque. So the oracle under a
+    # constant bias follows the law hit by a one-period pulse of that bias, to round-off.
+    bias, onset, dt = 30.0, 0.1, 1e-3
+    knee = JOINT_INDEX["knee_r"]
+
+    def pulse(t: float, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        out = np.zeros(N_JOINTS)
+        out[knee] = bias if onset - dt / 2 <= t < onset + dt / 2 else 0.0
+        return out
+
+    faulty = FakeEnv(duration=0.5, fault=bias_fault("knee_r", bias, onset - dt / 2))
+    oracle = rollout(faulty, C.make(oracle_name, faulty))
+    pulsed = rollout(FakeEnv(duration=0.5, fault=pulse), C.make(law, faulty))
+    law_faulty = rollout(faulty, C.make(law, faulty))
+    np.testing.assert_allclose(oracle["e"], pulsed["e"], rtol=0.0, atol=1e-10)
+    assert np.abs(law_faulty["e"] - pulsed["e"]).max() > 1e-4  # the bias does act on the law
+    np.testing.assert_allclose(oracle["diag"][-1]["fault_cancelled"][knee], bias)
+    # The oracle is its law plus the cancellation: the law's parameters, from its file.
+    assert C.param_file_name(oracle_name) == law
+    law_params = C.make(law, faulty).params
+    oracle_params = C.make(oracle_name, faulty).params
+    for f in dataclasses.fields(law_params):
+        assert getattr(oracle_params, f.name) == getattr(law_params, f.name), f.name
+
+
+def test_pftc_oracle_is_the_pftc_law_minus_the_previous_fault_torque() -> None:
+    """Fed the same measurements, the oracle commands the PFTC's torque minus the fault
+    torque of the previous step's ``info`` (away from the torque limits, where the
+    anti-windup of the two would differ)."""
+    env = FakeEnv(duration=0.05, q0_offset=0.0)
+    oracle, law = C.make("pftc_oracle", env), C.make("pftc", env)
+    rng = np.random.default_rng(3)
+    obs, _ = env.reset(0)
+    previous = np.zeros(N_JOINTS)
+    for _ in range(30):
+        a_oracle, _ = oracle.predict(obs)
+        a_law, _ = law.predict(obs)
+        assert np.all(np.abs(a_law) + 20.0 < law.torque_limits)
+        np.testing.assert_allclose(a_oracle, a_law - previous, rtol=0.0, atol=1e-9)
+        previous = rng.normal(0.0, 5.0, N_JOINTS)
+        noise = rng.normal(0.0, 1.0, N_JOINTS)
+        oracle.observe_info({"fault": {"torque_added": previous + noise, "torque_noise": noise}})
+        obs, *_ = env.step(a_law)
+
+
+def test_aftc_oracle_cancels_the_true_fault_torque_instead_of_its_estimate() -> None:
+    """Every step the AFTC oracle subtracts the previous step's true fault torque (its
+    noise part left out) where the AFTC subtracts its estimate; its observer and FDI still
+    run and detect the fault, and with the exact cancellation it tracks better than the
+    AFTC while the AFTC's estimate converges."""
+    onset, bias = 0.3, 25.0
+    env = FakeEnv(duration=0.8, fault=bias_fault("knee_r", bias, onset), q0_offset=0.0,
+                  torque_noise=0.05)
+    knee = JOINT_INDEX["knee_r"]
+    oracle = C.make("aftc_oracle", env, params_path=False, fdi_threshold=8.0)
+    obs, _ = env.reset(0)
+    oracle.reset(0)
+    fault_prev = np.zeros(N_JOINTS)
+    done = False
+    while not done:
+        oracle.predict(obs)
+        np.testing.assert_array_equal(oracle.diagnostics()["torque_cancelled"], fault_prev)
+        obs, _, _, done, info = env.step(oracle.last_action)
+        oracle.observe_info(info)
+        fault_prev = info["fault"]["torque_added"] - info["fault"]["torque_noise"]
+    last = oracle.diagnostics()
+    assert last["isolated_joint"] == "knee_r" and last["detection_time"] > onset
+    assert abs(last["fault_torque_hat"][knee] - bias) < 0.2 * bias
+    plain = rollout(env, C.make("aftc", env, params_path=False, fdi_threshold=8.0))
+    exact = rollout(env, C.make("aftc_oracle", env, params_path=False, fdi_threshold=8.0))
+    window = (plain["t"] >= onset) & (plain["t"] < onset + 0.2)
+    rmse = {n: float(np.sqrt((x["e"][window] ** 2).mean())) for n, x in (("aftc", plain),
+                                                                           ("oracle", exact))}
+    assert rmse["oracle"] < rmse["aftc"], rmse
 
 
 def test_aftc_estimates_isolates_and_compensates_a_bias_fault() -> None:

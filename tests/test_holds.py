@@ -89,7 +89,9 @@ def test_shipped_sets_are_chosen_by_ground() -> None:
     for name in ("ctc", "smc", "pftc", "aftc"):
         assert controllers.shipped_param_path(name) == root / f"{name}.yaml"
         assert controllers.shipped_param_path(name, "contact") == root / "contact" / f"{name}.yaml"
-    assert controllers.shipped_param_path("smc_oracle", "contact") == root / "contact" / "smc.yaml"
+    for oracle, law in (("smc_oracle", "smc"), ("pftc_oracle", "pftc"),
+                        ("aftc_oracle", "aftc")):
+        assert controllers.shipped_param_path(oracle, "contact") == root / "contact" / f"{law}.yaml"
     with pytest.raises(ValueError, match="ground must be one of"):
         controllers.shipped_param_path("ctc", "ice")
     # Specs without a file: the env settings of the ground's set (its tuned waist).

@@ -63,7 +63,11 @@ def test_perf_times_the_same_quick_leaderboard_as_make_run() -> None:
     cmd = " ".join(quick_leaderboard_command("out", root))
     for opt in re.findall(r"--(?:suite|seeds|duration) \S+", run_line):
         assert opt in cmd
-    for name in ("ctc", "smc", "smc_oracle", "pftc", "aftc"):
+    from exo_gym.benchmark.commands_leaderboard import DEFAULT_POLICIES
+
+    policies_def = make[make.index("POLICIES :="):make.index("\n\n", make.index("POLICIES :="))]
+    assert re.findall(r"--policy (\w+)\s", policies_def) == list(DEFAULT_POLICIES)
+    for name in DEFAULT_POLICIES:
         assert f"--policy {name} " in cmd + " "
     for model in sorted(root.glob("baselines/agents/*/model.zip")):
         assert f"sb3:{model.as_posix()}" in cmd

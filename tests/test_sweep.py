@@ -159,7 +159,7 @@ def test_policy_names_resolve_or_fail_clearly(monkeypatch, tmp_path: Path) -> No
     assert tuple(m) == METRIC_NAMES and np.isfinite(m["rmse_deg"])
 
 
-CONTROLLERS = ("ctc", "smc", "smc_oracle", "pftc", "aftc")
+CONTROLLERS = ("ctc", "smc", "smc_oracle", "pftc", "pftc_oracle", "aftc", "aftc_oracle")
 
 
 @pytest.mark.parametrize("name", CONTROLLERS)
@@ -169,7 +169,7 @@ def test_real_env_episode_gives_plausible_metrics(name: str) -> None:
     assert 0.0 <= m["rmse_deg"] < 90.0 and m["fell"] in (0.0, 1.0)
     assert 0.0 <= m["saturation_frac"] <= 1.0 and m["energy_j"] >= 0.0
     assert np.isnan(m["rmse_post_fault_deg"])  # onset at 3 s, after the episode's end
-    estimator = name == "aftc"
+    estimator = name.startswith("aftc")
     assert np.isnan(m["fdi_false_alarm"]) != estimator
 
 
@@ -179,7 +179,9 @@ def test_a_controllers_tuned_env_settings_reach_its_env(tmp_path) -> None:
     from exo_gym.benchmark.episode import policy_env_kwargs
     from exo_gym.benchmark.spec import PolicySpec
 
-    for name in ("ctc", "smc", "smc_oracle", "pftc", "aftc"):
+    for name in CONTROLLERS:
         assert policy_env_kwargs(PolicySpec(name)) == controllers.env_overrides(name)
     assert policy_env_kwargs(PolicySpec("sb3:some/agent.zip")) == {}
     assert controllers.param_file_name("smc_oracle") == "smc"
+    assert controllers.param_file_name("pftc_oracle") == "pftc"
+    assert controllers.param_file_name("aftc_oracle") == "aftc"

@@ -26,7 +26,8 @@ from exo_gym.benchmark.commands_bench import (
     split_list,
 )
 
-DEFAULT_POLICIES: tuple[str, ...] = ("ctc", "smc", "smc_oracle", "pftc", "aftc")
+DEFAULT_POLICIES: tuple[str, ...] = ("ctc", "smc", "smc_oracle", "pftc", "pftc_oracle", "aftc",
+                                   "aftc_oracle")
 DEFAULT_OUT = "results"
 
 

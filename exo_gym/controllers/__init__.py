@@ -6,12 +6,15 @@
 * ``"smc"``: conventional sliding mode control (baseline),
 * ``"smc_oracle"``: SMC with the true fault torque cancelled (an oracle: reads ``info``),
 * ``"pftc"``: adaptive back-stepping nonsingular fast integral terminal SMC,
+* ``"pftc_oracle"``: the PFTC's law with the true fault torque cancelled (an oracle),
 * ``"aftc"``: the PFTC plus a third-order super-twisting observer, fault cancellation
-  and fault detection and isolation.
+  and fault detection and isolation,
+* ``"aftc_oracle"``: the AFTC with the true fault torque cancelled instead of its
+  estimate (an oracle).
 
 Each returns an object with ``reset(seed=None)``, ``predict(obs, state=None,
 episode_start=None, deterministic=True) -> (action, state)``, ``observe_info(info)``
-(call it after every ``env.step``; only the oracle uses it) and ``diagnostics()``.
+(call it after every ``env.step``; only the oracles use it) and ``diagnostics()``.
 Parameters come from the code defaults, overridden by the shipped parameter set of the
 env's ground when present (:func:`shipped_param_path`: ``envs/params/<name>.yaml`` for
 the pinned stance foot of ``ExoFault-v0``, ``envs/params/contact/<name>.yaml`` for the
@@ -28,16 +31,19 @@ from typing import Any
 from exo_gym.controllers.aftc import AFTC, AFTCParams
 from exo_gym.controllers.base import Controller, Measurement
 from exo_gym.controllers.ctc import CTC, CTCParams
+from exo_gym.controllers.oracle import AFTCOracle, PFTCOracle, SMCOracle
 from exo_gym.controllers.params import ParamsBase, SearchDim, resolve
 from exo_gym.controllers.pftc import PFTC, PFTCParams
-from exo_gym.controllers.smc import SMC, SMCOracle, SMCParams
+from exo_gym.controllers.smc import SMC, SMCParams
 
 REGISTRY: dict[str, type[Controller]] = {
     "ctc": CTC,
     "smc": SMC,
     "smc_oracle": SMCOracle,
     "pftc": PFTC,
+    "pftc_oracle": PFTCOracle,
     "aftc": AFTC,
+    "aftc_oracle": AFTCOracle,
 }
 """Controller name -> class."""
 
@@ -196,8 +202,29 @@ def env_overrides(name: str, path: str | Path | None = None, ground: str = "pinn
 
 
 __all__ = [
-    "AFTC", "CTC", "GROUND_PARAM_DIRS", "PFTC", "REGISTRY", "SMC", "AFTCParams", "CTCParams",
-    "Controller", "Measurement", "PFTCParams", "ParamsBase", "SMCOracle", "SMCParams",
-    "SearchDim", "available", "controller_class", "env_ground", "env_overrides", "make",
-    "param_file_name", "registered_ground", "shipped_param_path",
+    "AFTC",
+    "CTC",
+    "GROUND_PARAM_DIRS",
+    "PFTC",
+    "REGISTRY",
+    "SMC",
+    "AFTCOracle",
+    "AFTCParams",
+    "CTCParams",
+    "Controller",
+    "Measurement",
+    "PFTCOracle",
+    "PFTCParams",
+    "ParamsBase",
+    "SMCOracle",
+    "SMCParams",
+    "SearchDim",
+    "available",
+    "controller_class",
+    "env_ground",
+    "env_overrides",
+    "make",
+    "param_file_name",
+    "registered_ground",
+    "shipped_param_path",
 ]

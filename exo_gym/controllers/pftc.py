@@ -219,7 +219,7 @@ class PFTC(Controller):
                       dq: np.ndarray) -> np.ndarray:
         """Joint acceleration estimate for S3 (rad/s^2, (7,))."""
         if self.params.accel_source == "model":
-            return np.linalg.solve(m, self.last_action - h)
+            return np.linalg.solve(m, self._torque_delivered() - h)
         if self._dq_prev is None:
             self._acc = meas.ddq_ref.copy()
         elif self.steps_since_switch == 1:
@@ -230,6 +230,11 @@ class PFTC(Controller):
             self._acc = self._acc + self._gamma * ((dq - self._dq_prev) / self.dt - self._acc)
         self._dq_prev = dq.copy()
         return self._acc
+
+    def _torque_delivered(self) -> np.ndarray:
+        """Best knowledge of the torque the plant received last period (N m, (7,)): the
+        applied (clipped) command; an oracle adds the true fault torque."""
+        return self.last_action
 
     def _sliding_torque(self, meas: Measurement, dq: np.ndarray, acc: np.ndarray,
                         m: np.ndarray, h: np.ndarray) -> np.ndarray:
