@@ -8,6 +8,10 @@ QUICK_OUT ?= scratch/quick
 POLICIES := --policy ctc --policy smc --policy smc_oracle --policy pftc --policy pftc_oracle \
 	--policy aftc --policy aftc_oracle $(foreach a,$(sort $(wildcard baselines/agents/*/model.zip)),--policy sb3:$(a))
 
+# The oracles told the true effectiveness of a lost actuator instead of its lost torque (in the
+# full leaderboards, not in the quick one).
+EFFECTIVENESS_ORACLES := $(foreach o,smc_oracle pftc_oracle aftc_oracle,--policy '$(o)?oracle_model=effectiveness')
+
 .PHONY: run test test-slow lint leaderboard leaderboard-contact perf wheel-check clean
 
 $(STAMP): pyproject.toml constraints.txt
@@ -31,7 +35,7 @@ lint: $(STAMP)
 	$(VENV)/bin/mypy exo_gym
 
 leaderboard: $(STAMP)
-	MUJOCO_GL=egl $(VENV)/bin/exo-gym leaderboard --suite paper --seeds 5 $(POLICIES) \
+	MUJOCO_GL=egl $(VENV)/bin/exo-gym leaderboard --suite paper --seeds 5 $(POLICIES) $(EFFECTIVENESS_ORACLES) \
 	  --section results/contact --out results
 
 # The contact ground: model-based controllers only (the RL agents were trained on ExoFault-v0),
@@ -40,6 +44,7 @@ leaderboard: $(STAMP)
 # posture holds and the double-support figure.
 CONTACT_POLICIES := --policy ctc --policy smc --policy smc_oracle --policy pftc \
 	--policy pftc_oracle --policy aftc --policy aftc_oracle \
+	$(EFFECTIVENESS_ORACLES) \
 	--policy 'ctc?params_path=false' --policy 'smc?params_path=false' \
 	--policy 'pftc?params_path=false' --policy 'aftc?params_path=false' \
 	--policy 'ctc?params_path="envs/params/ctc.yaml"' \

@@ -52,12 +52,14 @@ class FakeEnv:
 
     def __init__(self, duration: float = 2.0, plant_scale: float = 1.0, fault: Fault | None = None,
                  q0_offset: float = 0.05, torque_noise: float = 0.0, limits: float = 150.0,
-                 dt: float = 1e-3) -> None:
+                 dt: float = 1e-3, fault_type: str = "", hide_fault: bool = False) -> None:
         self.dt, self.duration = dt, duration
         self.nominal = FakeNominal(limits=limits)
         self.plant = FakeNominal(scale=plant_scale, limits=limits)
         self.observation_structure = STRUCT
         self.fault, self.q0_offset, self.torque_noise = fault, q0_offset, torque_noise
+        self.fault_type = fault_type  # info["fault"]["type"] of a joint the fault acts on
+        self.hide_fault = hide_fault  # info reports no fault (a disturbance no oracle sees)
         self.unwrapped = self
 
     def ref(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -95,8 +97,12 @@ class FakeEnv:
             self.dq = self.dq + h * np.linalg.solve(m, delivered - g)
             self.q = self.q + h * self.dq
         self.k += 1
-        info = {"fault": {"torque_added": added + noise, "torque_noise": noise,
-                          "active": np.abs(added) > 0.0}, "torque_delivered": delivered}
+        active = np.abs(added) > 0.0
+        if self.hide_fault:
+            active, added = np.zeros(N_JOINTS, dtype=bool), np.zeros(N_JOINTS)
+        info = {"fault": {"torque_added": added + noise, "torque_noise": noise, "active": active,
+                          "type": [self.fault_type if a else "" for a in active]},
+                "torque_delivered": delivered}
         return self._obs(), 0.0, False, self.k * self.dt >= self.duration - 1e-12, info
 
     def close(self) -> None:
@@ -388,6 +394,42 @@ def test_oracle_cancels_a_constant_bias_exactly_after_one_step(oracle_name: str,
     oracle_params = C.make(oracle_name, faulty).params
     for f in dataclasses.fields(law_params):
         assert getattr(oracle_params, f.name) == getattr(law_params, f.name), f.name
+
+
+def loe_fault(joint: str, gain: float, onset: float, end: float = np.inf) -> Fault:
+    """Loss of effectiveness: the joint delivers ``gain`` times the applied torque."""
+    i = JOINT_INDEX[joint]
+
+    def fault(t: float, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        out = np.zeros(N_JOINTS)
+        out[i] = (gain - 1.0) * tau[i] if onset <= t < end else 0.0
+        return out
+    return fault
+
+
+@pytest.mark.parametrize("oracle_name", ["smc_oracle", "pftc_oracle", "aftc_oracle"])
+def test_effectiveness_oracle_inverts_a_loss_of_effectiveness_exactly(oracle_name: str) -> None:
+    # The gain of period k is known from period k's info, so from the next period on the
+    # joint delivers exactly the law's torque (and the AFTC oracle's observer sees exactly
+    # that torque): the oracle under a lasting loss follows, to round-off, the same oracle
+    # hit by a loss of one period that it is not told about. The torque form does not.
+    gain, onset, dt = 0.6, 0.1, 1e-3
+    lasting = FakeEnv(duration=0.5, q0_offset=0.0, fault=loe_fault("knee_r", gain, onset - dt / 2),
+                      fault_type="loss_of_effectiveness")
+    one_period = FakeEnv(duration=0.5, q0_offset=0.0, hide_fault=True,
+                         fault=loe_fault("knee_r", gain, onset - dt / 2, onset + dt / 2))
+    model = rollout(lasting, C.make(oracle_name, lasting, oracle_model="effectiveness"))
+    assert np.abs(model["tau"]).max() < 149.0  # no saturation: the inversion is exact
+    reference = rollout(one_period, C.make(oracle_name, one_period, oracle_model="effectiveness"))
+    np.testing.assert_allclose(model["e"], reference["e"], rtol=0.0, atol=1e-9)
+    torque_form = rollout(lasting, C.make(oracle_name, lasting))
+    assert np.abs(torque_form["e"] - reference["e"]).max() > 1e3 * np.abs(
+        model["e"] - reference["e"]).max()
+    # Other fault types are cancelled as torques: with a bias both forms are the same.
+    biased = FakeEnv(duration=0.3, fault=bias_fault("knee_r", 20.0, 0.1), fault_type="bias")
+    np.testing.assert_array_equal(
+        rollout(biased, C.make(oracle_name, biased, oracle_model="effectiveness"))["tau"],
+        rollout(biased, C.make(oracle_name, biased))["tau"])
 
 
 def test_pftc_oracle_is_the_pftc_law_minus_the_previous_fault_torque() -> None:

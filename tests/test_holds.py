@@ -65,6 +65,17 @@ def test_code_default_spec_has_its_own_label_and_no_tuned_waist() -> None:
     assert "waist_profile" in policy_env_kwargs(PolicySpec.parse("ctc"))
 
 
+def test_a_single_choice_parameter_labels_the_spec_by_its_value() -> None:
+    spec = PolicySpec.parse("aftc_oracle?oracle_model=effectiveness")
+    assert spec.params == {"oracle_model": "effectiveness"}
+    assert spec.label == "aftc_oracle[effectiveness]"
+    # Numbers and several parameters keep the hash label, which tells sets apart.
+    numeric = PolicySpec.parse("aftc?observer_lipschitz=200")
+    assert numeric.label == f"aftc[{numeric.param_hash[:6]}]"
+    two = PolicySpec.parse("aftc?accel_source=model&k1=1")
+    assert two.label == f"aftc[{two.param_hash[:6]}]"
+
+
 def test_parameter_file_spec_is_labelled_by_its_directory_and_brings_its_waist() -> None:
     path = "envs/params/contact/smc.yaml"
     spec = PolicySpec.parse(f'smc?params_path="{path}"')

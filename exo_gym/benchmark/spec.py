@@ -74,7 +74,8 @@ class PolicySpec:
         ``name[defaults]`` for ``params_path=false``, a controller on its code defaults;
         ``name[dir]`` for ``params_path="<dir>/<name>.yaml"``, another parameter file;
         ``name[pinned]`` for a set directly in ``envs/params``, those tuned on the pinned
-        stance foot of ``ExoFault-v0``).
+        stance foot of ``ExoFault-v0``; ``name[value]`` for one other parameter whose
+        value is a string, a choice such as ``oracle_model=effectiveness``).
     """
 
     name: str
@@ -92,9 +93,18 @@ class PolicySpec:
             elif isinstance(pp, str):
                 where = Path(pp).parent.name
                 label = f"{self.name}[{'pinned' if where == 'params' else where}]"
+            elif self._choice() is not None:
+                label = f"{self.name}[{self._choice()}]"
             else:
                 label = self.name if not self.params else f"{self.name}[{self.param_hash[:6]}]"
             object.__setattr__(self, "label", label)
+
+    def _choice(self) -> str | None:
+        """The value of the spec's only parameter when it is a string (not params_path)."""
+        if len(self.params) != 1 or "params_path" in self.params:
+            return None
+        value = next(iter(self.params.values()))
+        return value if isinstance(value, str) else None
 
     @property
     def params_path(self) -> bool | str:

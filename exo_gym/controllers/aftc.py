@@ -338,7 +338,7 @@ class AFTC(PFTC):
             elif held is not None:
                 # The observer's acceleration is unreliable while it reconverges: use
                 # the model with the held torque estimate.
-                acc = m_inv @ (self.last_action + held - h)
+                acc = m_inv @ (self._model_input(self.last_action) + held - h)
             else:
                 acc = self.observer.acceleration
         else:
@@ -348,6 +348,11 @@ class AFTC(PFTC):
             self._cancelled = held if held is not None else self._torque_estimate(m)
             tau = tau - self._cancelled
         return tau
+
+    def _model_input(self, tau_applied: np.ndarray) -> np.ndarray:
+        """Torque the observer's model takes the plant to receive for an applied torque
+        (N m, (7,)): the applied torque itself (an oracle may know the actuators' gain)."""
+        return tau_applied
 
     def _torque_estimate(self, m: np.ndarray) -> np.ndarray:
         """Control observer's unknown torque (N m): z^, or M^ z^ in acceleration form."""
@@ -373,7 +378,7 @@ class AFTC(PFTC):
                     tau_applied: np.ndarray) -> None:
         self._integrate(tau_raw)
         m, h, m_inv = self._m, self._h, self._m_inv
-        f = m_inv @ (tau_applied - h)
+        f = m_inv @ (self._model_input(tau_applied) - h)
         obs = self.observer
         if self._momentum:
             obs.update(meas.q, f, input_map=m_inv, input_rate=self._a3_tau, output_map=m)

@@ -17,6 +17,16 @@ needs the torque the plant received (the PFTC's model acceleration, ``accel_sour
 "model"``), the oracle gives it the applied command plus the whole true fault torque
 of that period.
 
+``oracle_model = "effectiveness"`` (option) uses the fault's model instead where the
+fault is a loss of effectiveness: on a joint whose only present fault is of that type
+(``info["fault"]["type"]``), the true effectiveness g of the last period, delivered over
+commanded torque with the noise left out, divides the law's torque (``tau = tau_law /
+g``), so the joint delivers what the law asks, within g times its torque limit, from the
+period after the onset on; other joints' fault torques are cancelled as above. This
+removes the one-period lag of the torque form, which under a multiplicative fault and a
+command that changes sign from one period to the next cancels the wrong torque.
+A joint with g below ``MIN_GAIN`` (0.05) is not inverted.
+
 Three oracles share this mechanism (:class:`TrueFaultCancellation`):
 
 * ``smc_oracle``: the conventional SMC, the paper's "SMC with fault information";
@@ -71,6 +81,23 @@ def fault_torque_from_info(info: dict) -> np.ndarray:
     return arr
 
 
+MIN_GAIN = 0.05
+"""Smallest true effectiveness an ``oracle_model = "effectiveness"`` oracle inverts."""
+
+LOE_TYPE = "loss_of_effectiveness"
+"""``info["fault"]["type"]`` of a joint whose only present fault is a loss of effectiveness."""
+
+
+def oracle_model_field() -> Any:
+    """The ``oracle_model`` parameter of an oracle's parameter set (a dataclass field)."""
+    return field(default="torque", metadata=spec(
+        unit="-", choices=("torque", "effectiveness"),
+        doc="what the oracle knows of the fault: 'torque' the fault torque of the last "
+            "period, cancelled one period late; 'effectiveness' on a joint with only a "
+            "loss of effectiveness, its true effectiveness g, the law's torque divided by g "
+            "(oracle module)"))
+
+
 def cancel_noise_field() -> Any:
     """The ``cancel_noise`` parameter of an oracle's parameter set (a dataclass field)."""
     return field(default=False, metadata=spec(
@@ -81,20 +108,23 @@ def cancel_noise_field() -> Any:
 
 
 class TrueFaultCancellation:
-    """Mixin: subtract the previous step's true fault torque from a controller's law.
+    """Mixin: cancel the true fault (the last step's ``info``) in a controller's law.
 
     Put it before the controller class (``class X(TrueFaultCancellation, SMC)``); the
-    parameter set must have a ``cancel_noise`` field (:func:`cancel_noise_field`).
+    parameter set must have the ``cancel_noise`` and ``oracle_model`` fields
+    (:func:`cancel_noise_field`, :func:`oracle_model_field`).
     """
 
     uses_ground_truth: ClassVar[bool] = True
     _fault: np.ndarray
     _added: np.ndarray
+    _gain: np.ndarray
 
     def _reset_state(self) -> None:
         super()._reset_state()  # type: ignore[misc]
         self._fault = np.zeros(N_JOINTS)
         self._added = np.zeros(N_JOINTS)
+        self._gain = np.ones(N_JOINTS)
 
     def observe_info(self, info: dict) -> None:
         """Store the fault torque of the step just taken (called after ``env.step``).
@@ -106,12 +136,32 @@ class TrueFaultCancellation:
         """
         added = self._added = fault_torque_from_info(info)
         noise = info["fault"].get("torque_noise")
-        if noise is not None and not self.params.cancel_noise:  # type: ignore[attr-defined]
-            added = added - np.asarray(noise, dtype=float).reshape(N_JOINTS)
-        self._fault = added
+        noise = (np.zeros(N_JOINTS) if noise is None
+                 else np.asarray(noise, dtype=float).reshape(N_JOINTS))
+        fault = added if self.params.cancel_noise else added - noise  # type: ignore[attr-defined]
+        if self.params.oracle_model == "effectiveness":  # type: ignore[attr-defined]
+            fault = fault.copy()
+            types = info["fault"].get("type") or [""] * N_JOINTS
+            cmd = self.last_action  # type: ignore[attr-defined]
+            for j in range(N_JOINTS):
+                if types[j] != LOE_TYPE:
+                    self._gain[j] = 1.0
+                    continue
+                if abs(cmd[j]) > 1e-9:  # else: keep the last period's gain
+                    self._gain[j] = 1.0 + (added[j] - noise[j]) / cmd[j]
+                fault[j] = 0.0
+        self._fault = fault
 
     def _control(self, meas: Measurement) -> np.ndarray:
-        return super()._control(meas) - self._fault  # type: ignore[misc]
+        return self._oracle_command(super()._control(meas))  # type: ignore[misc]
+
+    def _oracle_command(self, tau_law: np.ndarray) -> np.ndarray:
+        """The law's torque less the known fault torque, over the known effectiveness."""
+        tau = tau_law - self._fault
+        gain = self._gain
+        if gain.min() < 1.0:
+            tau = np.where(gain >= MIN_GAIN, tau / np.maximum(gain, MIN_GAIN), tau)
+        return tau
 
     def _torque_delivered(self) -> np.ndarray:
         """The applied command plus the true fault torque (noise included) of last period."""
@@ -129,6 +179,7 @@ class SMCOracleParams(SMCParams):
     """SMC gains plus what the oracle cancels."""
 
     cancel_noise: bool = cancel_noise_field()
+    oracle_model: str = oracle_model_field()
 
 
 class SMCOracle(TrueFaultCancellation, SMC):
@@ -150,6 +201,7 @@ class PFTCOracleParams(PFTCParams):
     """PFTC gains plus what the oracle cancels."""
 
     cancel_noise: bool = cancel_noise_field()
+    oracle_model: str = oracle_model_field()
 
 
 class PFTCOracle(TrueFaultCancellation, PFTC):
@@ -172,15 +224,20 @@ class AFTCOracleParams(AFTCParams):
     """AFTC parameters plus what the oracle cancels."""
 
     cancel_noise: bool = cancel_noise_field()
+    oracle_model: str = oracle_model_field()
 
 
 class AFTCOracle(TrueFaultCancellation, AFTC):
     """The AFTC with its cancelled estimate replaced by the true fault torque (an oracle).
 
     ``tau = tau_law - torque_added(previous step)`` where the AFTC subtracts its
-    estimate (eq. 10, on every step, stance-switch blanking included); with
+    estimate (eq. 10, on every step, stance-switch blanking included; divided by the
+    effectiveness with ``oracle_model = "effectiveness"``); with
     ``compensate = False`` nothing is subtracted, as in the AFTC. The observer, the S3
-    acceleration and the FDI run unchanged. It starts from the AFTC's parameter file.
+    acceleration and the FDI run unchanged, on the applied torque; with
+    ``oracle_model = "effectiveness"`` on g times the applied torque (the oracle's
+    observer knows the actuator's gain, so it sees no fault where it inverts one). It
+    starts from the AFTC's parameter file.
     """
 
     name = "aftc_oracle"
@@ -193,6 +250,13 @@ class AFTCOracle(TrueFaultCancellation, AFTC):
         if not self.params.compensate:
             return tau
         # AFTC._control returned tau_law - cancelled: swap the estimate for the truth.
-        tau = tau + self._cancelled - self._fault
+        tau_law = tau + self._cancelled
         self._cancelled = self._fault.copy()
-        return tau
+        return self._oracle_command(tau_law)
+
+    def _model_input(self, tau_applied: np.ndarray) -> np.ndarray:
+        """With ``oracle_model = "effectiveness"`` the observer's model knows the true
+        effectiveness: the plant receives g times the applied torque."""
+        if self.params.oracle_model == "effectiveness":
+            return self._gain * tau_applied
+        return tau_applied
