@@ -432,6 +432,26 @@ def test_effectiveness_oracle_inverts_a_loss_of_effectiveness_exactly(oracle_nam
         rollout(biased, C.make(oracle_name, biased))["tau"])
 
 
+@pytest.mark.parametrize(("oracle_name", "params"), [
+    ("smc_oracle", {}), ("pftc_oracle", {}), ("pftc_oracle", {"accel_source": "model"}),
+    ("aftc_oracle", {}), ("aftc_oracle", {"oracle_model": "effectiveness"})])
+def test_before_any_fault_an_oracle_is_its_law_under_torque_noise(oracle_name: str,
+                                                                  params: dict) -> None:
+    # The noise part of torque_added is neither cancelled nor given to the law's model
+    # (cancel_noise off), so until the onset the oracle's torques are the law's, bit for bit.
+    # The AFTC's law is the one without its cancellation (the oracle's replaces it).
+    onset = 0.3
+    env = FakeEnv(duration=0.5, fault=bias_fault("knee_r", 20.0, onset), torque_noise=0.2)
+    oracle = rollout(env, C.make(oracle_name, env, **params))
+    law_params = {k: v for k, v in params.items() if k != "oracle_model"}
+    if oracle_name == "aftc_oracle":
+        law_params["compensate"] = False
+    law = rollout(env, C.make(C.param_file_name(oracle_name), env, **law_params))
+    before = oracle["t"] < onset
+    np.testing.assert_array_equal(oracle["tau"][before], law["tau"][before])
+    assert not np.array_equal(oracle["tau"], law["tau"])  # and after it they differ
+
+
 def test_pftc_oracle_is_the_pftc_law_minus_the_previous_fault_torque() -> None:
     """Fed the same measurements, the oracle commands the PFTC's torque minus the fault
     torque of the previous step's ``info`` (away from the torque limits, where the

@@ -343,11 +343,16 @@ class AFTC(PFTC):
                 acc = self.observer.acceleration
         else:
             acc = self._acceleration(meas, m, h, dq)
-        tau = self._sliding_torque(meas, dq, acc, m, h)
-        if p.compensate:
-            self._cancelled = held if held is not None else self._torque_estimate(m)
-            tau = tau - self._cancelled
-        return tau
+        return self._compensated(self._sliding_torque(meas, dq, acc, m, h), held, m)
+
+    def _compensated(self, tau_law: np.ndarray, held: np.ndarray | None,
+                     m: np.ndarray) -> np.ndarray:
+        """Eq. 10's cancellation: the law's torque less the estimated unknown torque (the
+        held one while blanked); the law's torque itself with ``compensate = False``."""
+        if not self.params.compensate:
+            return tau_law
+        self._cancelled = held if held is not None else self._torque_estimate(m)
+        return tau_law - self._cancelled
 
     def _model_input(self, tau_applied: np.ndarray) -> np.ndarray:
         """Torque the observer's model takes the plant to receive for an applied torque

@@ -14,8 +14,8 @@ torque, i.e. only the part that persists. ``torque_added`` also holds the torque
 and the effect of a reduced torque limit; the noise part (``info["fault"]
 ["torque_noise"]``) is left out of the cancellation by default. Where the law itself
 needs the torque the plant received (the PFTC's model acceleration, ``accel_source =
-"model"``), the oracle gives it the applied command plus the whole true fault torque
-of that period.
+"model"``), the oracle gives it the applied command plus the true fault torque of that
+period (with the same noise rule), so that before any fault an oracle is its law.
 
 ``oracle_model = "effectiveness"`` (option) uses the fault's model instead where the
 fault is a loss of effectiveness: on a joint whose only present fault is of that type
@@ -117,13 +117,13 @@ class TrueFaultCancellation:
 
     uses_ground_truth: ClassVar[bool] = True
     _fault: np.ndarray
-    _added: np.ndarray
+    _known: np.ndarray
     _gain: np.ndarray
 
     def _reset_state(self) -> None:
         super()._reset_state()  # type: ignore[misc]
         self._fault = np.zeros(N_JOINTS)
-        self._added = np.zeros(N_JOINTS)
+        self._known = np.zeros(N_JOINTS)
         self._gain = np.ones(N_JOINTS)
 
     def observe_info(self, info: dict) -> None:
@@ -134,11 +134,12 @@ class TrueFaultCancellation:
         info : dict
             The env's step info (``info["fault"]["torque_added"]``, N m, (7,)).
         """
-        added = self._added = fault_torque_from_info(info)
+        added = fault_torque_from_info(info)
         noise = info["fault"].get("torque_noise")
         noise = (np.zeros(N_JOINTS) if noise is None
                  else np.asarray(noise, dtype=float).reshape(N_JOINTS))
         fault = added if self.params.cancel_noise else added - noise  # type: ignore[attr-defined]
+        self._known = fault
         if self.params.oracle_model == "effectiveness":  # type: ignore[attr-defined]
             fault = fault.copy()
             types = info["fault"].get("type") or [""] * N_JOINTS
@@ -164,8 +165,9 @@ class TrueFaultCancellation:
         return tau
 
     def _torque_delivered(self) -> np.ndarray:
-        """The applied command plus the true fault torque (noise included) of last period."""
-        return self.last_action + self._added  # type: ignore[attr-defined]
+        """The applied command plus the true fault torque of last period (its noise part
+        only with ``cancel_noise``: before any fault an oracle is its law)."""
+        return self.last_action + self._known  # type: ignore[attr-defined]
 
     def diagnostics(self) -> dict[str, Any]:
         """The law's signals and ``fault_cancelled`` (N m, (7,)), the torque subtracted."""
@@ -246,11 +248,14 @@ class AFTCOracle(TrueFaultCancellation, AFTC):
     params: AFTCOracleParams
 
     def _control(self, meas: Measurement) -> np.ndarray:
-        tau = AFTC._control(self, meas)
+        # The cancellation happens where the AFTC's does (_compensated), not around it.
+        return AFTC._control(self, meas)
+
+    def _compensated(self, tau_law: np.ndarray, held: np.ndarray | None,
+                     m: np.ndarray) -> np.ndarray:
+        """The true fault in place of the estimate (``compensate = False``: nothing)."""
         if not self.params.compensate:
-            return tau
-        # AFTC._control returned tau_law - cancelled: swap the estimate for the truth.
-        tau_law = tau + self._cancelled
+            return tau_law
         self._cancelled = self._fault.copy()
         return self._oracle_command(tau_law)
 
