@@ -52,7 +52,8 @@ class FakeEnv:
 
     def __init__(self, duration: float = 2.0, plant_scale: float = 1.0, fault: Fault | None = None,
                  q0_offset: float = 0.05, torque_noise: float = 0.0, limits: float = 150.0,
-                 dt: float = 1e-3, fault_type: str = "", hide_fault: bool = False) -> None:
+                 dt: float = 1e-3, fault_type: str = "", hide_fault: bool = False,
+                 saturate: bool = False) -> None:
         self.dt, self.duration = dt, duration
         self.nominal = FakeNominal(limits=limits)
         self.plant = FakeNominal(scale=plant_scale, limits=limits)
@@ -60,6 +61,7 @@ class FakeEnv:
         self.fault, self.q0_offset, self.torque_noise = fault, q0_offset, torque_noise
         self.fault_type = fault_type  # info["fault"]["type"] of a joint the fault acts on
         self.hide_fault = hide_fault  # info reports no fault (a disturbance no oracle sees)
+        self.saturate = saturate  # clip the delivered torque (faults, noise) to the limits
         self.unwrapped = self
 
     def ref(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -71,6 +73,7 @@ class FakeEnv:
     def reset(self, seed: int | None = None) -> tuple[np.ndarray, dict]:
         self.rng = np.random.default_rng(seed)
         self.k = 0
+        self.n_clipped = 0  # steps on which the delivered torque saturated
         q, dq, _ = self.ref(0.0)
         self.q, self.dq = q + self.q0_offset, dq.copy()
         self.q_prev = self.q - self.dq * self.dt
@@ -88,8 +91,17 @@ class FakeEnv:
         t = self.k * self.dt
         tau = np.clip(action, -self.nominal.torque_limits, self.nominal.torque_limits)
         added = np.zeros(N_JOINTS) if self.fault is None else self.fault(t, self.q, self.dq, tau)
+        # Present: the fault acts on a unit torque (a loss of effectiveness on a zero command
+        # adds nothing but is there).
+        active = (np.zeros(N_JOINTS, dtype=bool) if self.fault is None
+                  else np.abs(self.fault(t, self.q, self.dq, np.ones(N_JOINTS))) > 0.0)
         noise = self.torque_noise * np.abs(tau) * self.rng.standard_normal(N_JOINTS)
         delivered = tau + added + noise
+        if self.saturate:
+            lim = self.nominal.torque_limits
+            self.n_clipped += int(np.any(np.abs(delivered) > lim))
+            delivered = np.clip(delivered, -lim, lim)
+            added = delivered - tau - noise  # the fault's part now includes the saturation
         self.q_prev = self.q.copy()
         h = self.dt / 4
         for _ in range(4):
@@ -97,10 +109,10 @@ class FakeEnv:
             self.dq = self.dq + h * np.linalg.solve(m, delivered - g)
             self.q = self.q + h * self.dq
         self.k += 1
-        active = np.abs(added) > 0.0
         if self.hide_fault:
             active, added = np.zeros(N_JOINTS, dtype=bool), np.zeros(N_JOINTS)
         info = {"fault": {"torque_added": added + noise, "torque_noise": noise, "active": active,
+                          "active_actuator": active,
                           "type": [self.fault_type if a else "" for a in active]},
                 "torque_delivered": delivered}
         return self._obs(), 0.0, False, self.k * self.dt >= self.duration - 1e-12, info
@@ -441,7 +453,11 @@ def test_before_any_fault_an_oracle_is_its_law_under_torque_noise(oracle_name: s
     # (cancel_noise off), so until the onset the oracle's torques are the law's, bit for bit.
     # The AFTC's law is the one without its cancellation (the oracle's replaces it).
     onset = 0.3
-    env = FakeEnv(duration=0.5, fault=bias_fault("knee_r", 20.0, onset), torque_noise=0.2)
+    env = FakeEnv(duration=onset, torque_noise=0.2, limits=25.0, saturate=True)
+    oracle = rollout(env, C.make(oracle_name, env, **params))
+    assert env.n_clipped > 0  # the noisy torque did saturate
+    env.duration = 0.5
+    env.fault = bias_fault("knee_r", 20.0, onset)
     oracle = rollout(env, C.make(oracle_name, env, **params))
     law_params = {k: v for k, v in params.items() if k != "oracle_model"}
     if oracle_name == "aftc_oracle":
@@ -468,7 +484,8 @@ def test_pftc_oracle_is_the_pftc_law_minus_the_previous_fault_torque() -> None:
         np.testing.assert_allclose(a_oracle, a_law - previous, rtol=0.0, atol=1e-9)
         previous = rng.normal(0.0, 5.0, N_JOINTS)
         noise = rng.normal(0.0, 1.0, N_JOINTS)
-        oracle.observe_info({"fault": {"torque_added": previous + noise, "torque_noise": noise}})
+        oracle.observe_info({"fault": {"torque_added": previous + noise, "torque_noise": noise,
+                                       "active_actuator": np.ones(N_JOINTS, dtype=bool)}})
         obs, *_ = env.step(a_law)
 
 

@@ -8,6 +8,9 @@ the *previous* step (one control period of lag):
 
     tau_k = tau_law,k - torque_added_(k-1)
 
+on the joints with an actuator fault present (``info["fault"]["active_actuator"]``);
+elsewhere ``torque_added`` holds only the torque noise and the saturation of the noisy
+torque, which are no fault.
 For an additive fault this is exact up to how much the fault changes in one period; for
 a multiplicative fault (loss of effectiveness) it cancels the previous step's lost
 torque, i.e. only the part that persists. ``torque_added`` also holds the torque noise
@@ -98,6 +101,26 @@ def oracle_model_field() -> Any:
             "(oracle module)"))
 
 
+def active_actuator_flags(info: dict) -> np.ndarray:
+    """Joints with an actuator fault present in the last step, ``info["fault"]
+    ["active_actuator"]`` (7 bools).
+
+    Raises
+    ------
+    ValueError
+        If ``info`` lacks the key or it does not hold 7 values.
+    """
+    try:
+        flags = info["fault"]["active_actuator"]
+    except (KeyError, TypeError):
+        raise ValueError("info lacks ['fault']['active_actuator'] (the oracle needs it)") from None
+    arr = np.asarray(flags, dtype=bool).reshape(-1)
+    if arr.shape != (N_JOINTS,):
+        raise ValueError(f"info['fault']['active_actuator'] must have {N_JOINTS} values, "
+                         f"got shape {arr.shape}")
+    return arr
+
+
 def cancel_noise_field() -> Any:
     """The ``cancel_noise`` parameter of an oracle's parameter set (a dataclass field)."""
     return field(default=False, metadata=spec(
@@ -139,6 +162,9 @@ class TrueFaultCancellation:
         noise = (np.zeros(N_JOINTS) if noise is None
                  else np.asarray(noise, dtype=float).reshape(N_JOINTS))
         fault = added if self.params.cancel_noise else added - noise  # type: ignore[attr-defined]
+        # Only where an actuator fault is present: elsewhere torque_added is noise and the
+        # saturation of the noisy torque, not a fault.
+        fault = np.where(active_actuator_flags(info), fault, 0.0)
         self._known = fault
         if self.params.oracle_model == "effectiveness":  # type: ignore[attr-defined]
             fault = fault.copy()
