@@ -468,6 +468,20 @@ def test_before_any_fault_an_oracle_is_its_law_under_torque_noise(oracle_name: s
     assert not np.array_equal(oracle["tau"], law["tau"])  # and after it they differ
 
 
+def test_oracles_reject_an_info_without_the_fault_ground_truth() -> None:
+    env = FakeEnv()
+    oracle = C.make("pftc_oracle", env)
+    good = {"torque_added": np.zeros(N_JOINTS), "torque_noise": np.zeros(N_JOINTS),
+            "active_actuator": np.zeros(N_JOINTS, dtype=bool)}
+    oracle.observe_info({"fault": good})
+    with pytest.raises(ValueError, match="torque_added"):
+        oracle.observe_info({"fault": {}})
+    with pytest.raises(ValueError, match="active_actuator"):
+        oracle.observe_info({"fault": {"torque_added": np.zeros(N_JOINTS)}})
+    with pytest.raises(ValueError, match="must have 7 values"):
+        oracle.observe_info({"fault": {**good, "active_actuator": [True, False]}})
+
+
 def test_pftc_oracle_is_the_pftc_law_minus_the_previous_fault_torque() -> None:
     """Fed the same measurements, the oracle commands the PFTC's torque minus the fault
     torque of the previous step's ``info`` (away from the torque limits, where the

@@ -73,13 +73,18 @@ def fault_torque_from_info(info: dict) -> np.ndarray:
     ValueError
         If ``info`` lacks the key or it does not hold 7 values.
     """
+    return _fault_vector(info, "torque_added", float)
+
+
+def _fault_vector(info: dict, key: str, dtype: type) -> np.ndarray:
+    """``info["fault"][key]`` as a (7,) array (ValueError naming the key otherwise)."""
     try:
-        added = info["fault"]["torque_added"]
+        value = info["fault"][key]
     except (KeyError, TypeError):
-        raise ValueError("info lacks ['fault']['torque_added'] (the oracle needs it)") from None
-    arr = np.asarray(added, dtype=float).reshape(-1)
+        raise ValueError(f"info lacks ['fault'][{key!r}] (the oracle needs it)") from None
+    arr: np.ndarray = np.asarray(value, dtype=dtype).reshape(-1)
     if arr.shape != (N_JOINTS,):
-        raise ValueError(f"info['fault']['torque_added'] must have {N_JOINTS} values, "
+        raise ValueError(f"info['fault'][{key!r}] must have {N_JOINTS} values, "
                          f"got shape {arr.shape}")
     return arr
 
@@ -110,15 +115,7 @@ def active_actuator_flags(info: dict) -> np.ndarray:
     ValueError
         If ``info`` lacks the key or it does not hold 7 values.
     """
-    try:
-        flags = info["fault"]["active_actuator"]
-    except (KeyError, TypeError):
-        raise ValueError("info lacks ['fault']['active_actuator'] (the oracle needs it)") from None
-    arr = np.asarray(flags, dtype=bool).reshape(-1)
-    if arr.shape != (N_JOINTS,):
-        raise ValueError(f"info['fault']['active_actuator'] must have {N_JOINTS} values, "
-                         f"got shape {arr.shape}")
-    return arr
+    return _fault_vector(info, "active_actuator", bool)
 
 
 def cancel_noise_field() -> Any:
