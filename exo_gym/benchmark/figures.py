@@ -57,20 +57,41 @@ def _name(label: str, oracle: bool) -> str:
     return f"{label}{DAGGER}" if oracle else label
 
 
+def _styles(n: int) -> list[dict[str, Any]]:
+    """Line colours for ``n`` overlaid policies: tab10, then tab20 beyond ten."""
+    plt = _plt()
+    cmap = plt.get_cmap("tab10" if n <= 10 else "tab20")
+    return [{"color": cmap(i % cmap.N)} for i in range(n)]
+
+
+def _overlay(ax: Any, runs: list, series: Any, prefix: str = "") -> None:
+    """One line per run (``series(trace)`` against time): oracles dashed, each policy its
+    own colour, the legend beside the axes when there are many."""
+    for (label, oracle, _, tr), style in zip(runs, _styles(len(runs)), strict=True):
+        ax.plot(tr["time"], series(tr), lw=0.9, ls="--" if oracle else "-",
+                label=prefix + _name(label, oracle), **style)
+
+
+def _legend(ax: Any, n: int) -> None:
+    if n > 6:
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+    else:
+        ax.legend(fontsize=7)
+
+
 def _scenario_figures(plt: Any, fig_dir: Path, scenario: str, runs: list) -> list[Path]:
     paths = []
     onsets = _onsets(runs[0][2])
     joint = onsets[0][0] if onsets else DEFAULT_JOINT
     j = JOINT_INDEX[joint]
 
-    fig, ax = plt.subplots(figsize=(8, 3.5))
+    fig, ax = plt.subplots(figsize=(8 + 2.5 * (len(runs) > 6), 3.5))
     t0 = runs[0][3]["time"]
-    ax.plot(t0, np.rad2deg(runs[0][3]["q_ref"][:, j]), "k--", lw=1.5, label="reference")
-    for label, oracle, _, tr in runs:
-        ax.plot(tr["time"], np.rad2deg(tr["q_true"][:, j]), lw=1.0, label=_name(label, oracle))
+    ax.plot(t0, np.rad2deg(runs[0][3]["q_ref"][:, j]), "k:", lw=2.0, label="reference")
+    _overlay(ax, runs, lambda tr: np.rad2deg(tr["q_true"][:, j]))
     _mark_onsets(ax, onsets)
     ax.set(xlabel="time (s)", ylabel=f"{joint} angle (deg)", title=f"Tracking, {scenario}")
-    ax.legend(fontsize=7, ncol=3)
+    _legend(ax, len(runs) + 2)
     paths.append(_save(plt, fig, fig_dir / f"tracking_{scenario}.png"))
 
     fig, axes = plt.subplots(len(runs), 1, figsize=(8, 1.6 * len(runs) + 0.6), sharex=True,
@@ -89,16 +110,15 @@ def _scenario_figures(plt: Any, fig_dir: Path, scenario: str, runs: list) -> lis
 
     estimators = [r for r in runs if "diag.fault_torque_hat" in r[3]]
     if onsets and estimators:
-        fig, ax = plt.subplots(figsize=(8, 3.5))
+        fig, ax = plt.subplots(figsize=(8 + 2.5 * (len(estimators) > 4), 3.5))
         tr = estimators[0][3]
-        ax.plot(tr["time"], tr["fault.torque_added"][:, j], "k", lw=1.5, label="true fault torque")
-        for label, oracle, _, tr in estimators:
-            ax.plot(tr["time"], tr["diag.fault_torque_hat"][:, j], lw=0.8,
-                    label=f"estimate, {_name(label, oracle)}")
+        ax.plot(tr["time"], tr["fault.torque_added"][:, j], "k", lw=1.5,
+                label=f"true fault torque, {_name(estimators[0][0], estimators[0][1])}")
+        _overlay(ax, estimators, lambda tr: tr["diag.fault_torque_hat"][:, j], "estimate, ")
         _mark_onsets(ax, onsets)
         ax.set(xlabel="time (s)", ylabel=f"{joint} fault torque (N m)",
                title=f"Fault torque and observer estimate, {scenario}")
-        ax.legend(fontsize=7)
+        _legend(ax, len(estimators) + 2)
         paths.append(_save(plt, fig, fig_dir / f"fault_estimate_{scenario}.png"))
 
     fig, axes = plt.subplots(len(runs), 1, figsize=(8, 1.5 * len(runs) + 0.6), sharex=True,
@@ -122,13 +142,12 @@ def _save(plt: Any, fig: Any, path: Path) -> Path:
 
 def _waist_figure(plt: Any, fig_dir: Path, runs: list) -> Path:
     j = JOINT_INDEX["waist"]
-    fig, ax = plt.subplots(figsize=(8, 3))
+    fig, ax = plt.subplots(figsize=(8 + 2.5 * (len(runs) > 6), 3))
     tr = runs[0][3]
-    ax.plot(tr["time"], np.rad2deg(tr["q_ref"][:, j]), "k--", lw=1.5, label="waist reference")
-    for label, oracle, _, tr in runs:
-        ax.plot(tr["time"], np.rad2deg(tr["q_true"][:, j]), lw=0.8, label=_name(label, oracle))
+    ax.plot(tr["time"], np.rad2deg(tr["q_ref"][:, j]), "k:", lw=2.0, label="waist reference")
+    _overlay(ax, runs, lambda tr: np.rad2deg(tr["q_true"][:, j]))
     ax.set(xlabel="time (s)", ylabel="waist angle (deg)", title="Waist reference and tracking")
-    ax.legend(fontsize=7, ncol=3)
+    _legend(ax, len(runs) + 1)
     return _save(plt, fig, fig_dir / "waist_reference.png")
 
 
