@@ -96,16 +96,6 @@ LOE_TYPE = "loss_of_effectiveness"
 """``info["fault"]["type"]`` of a joint whose only present fault is a loss of effectiveness."""
 
 
-def oracle_model_field() -> Any:
-    """The ``oracle_model`` parameter of an oracle's parameter set (a dataclass field)."""
-    return field(default="torque", metadata=spec(
-        unit="-", choices=("torque", "effectiveness"),
-        doc="what the oracle knows of the fault: 'torque' the fault torque of the last "
-            "period, cancelled one period late; 'effectiveness' on a joint with only a "
-            "loss of effectiveness, its true effectiveness g, the law's torque divided by g "
-            "(oracle module)"))
-
-
 def active_actuator_flags(info: dict) -> np.ndarray:
     """Joints with an actuator fault present in the last step, ``info["fault"]
     ["active_actuator"]`` (7 bools).
@@ -118,21 +108,29 @@ def active_actuator_flags(info: dict) -> np.ndarray:
     return _fault_vector(info, "active_actuator", bool)
 
 
-def cancel_noise_field() -> Any:
-    """The ``cancel_noise`` parameter of an oracle's parameter set (a dataclass field)."""
-    return field(default=False, metadata=spec(
+@document
+@dataclass(frozen=True)
+class OracleParams(ParamsBase):
+    """What an oracle knows of the fault; mixed into each oracle's parameter set."""
+
+    cancel_noise: bool = field(default=False, metadata=spec(
         unit="-", choices=(True, False),
         doc="also cancel the torque-noise part of torque_added (info['fault']"
             "['torque_noise']); off because white noise of the previous step is "
             "uncorrelated with the next, so cancelling it only adds its variance"))
+    oracle_model: str = field(default="torque", metadata=spec(
+        unit="-", choices=("torque", "effectiveness"),
+        doc="what the oracle knows of the fault: 'torque' the fault torque of the last "
+            "period, cancelled one period late; 'effectiveness' on a joint with only a "
+            "loss of effectiveness, its true effectiveness g, the law's torque divided by g "
+            "(oracle module)"))
 
 
 class TrueFaultCancellation:
     """Mixin: cancel the true fault (the last step's ``info``) in a controller's law.
 
     Put it before the controller class (``class X(TrueFaultCancellation, SMC)``); the
-    parameter set must have the ``cancel_noise`` and ``oracle_model`` fields
-    (:func:`cancel_noise_field`, :func:`oracle_model_field`).
+    parameter set derives from :class:`OracleParams` too.
     """
 
     uses_ground_truth: ClassVar[bool] = True
@@ -164,16 +162,13 @@ class TrueFaultCancellation:
         fault = np.where(active_actuator_flags(info), fault, 0.0)
         self._known = fault
         if self.params.oracle_model == "effectiveness":  # type: ignore[attr-defined]
-            fault = fault.copy()
             types = info["fault"].get("type") or [""] * N_JOINTS
+            loe = np.array([t == LOE_TYPE for t in types], dtype=bool)
             cmd = self.last_action  # type: ignore[attr-defined]
-            for j in range(N_JOINTS):
-                if types[j] != LOE_TYPE:
-                    self._gain[j] = 1.0
-                    continue
-                if abs(cmd[j]) > 1e-9:  # else: keep the last period's gain
-                    self._gain[j] = 1.0 + (added[j] - noise[j]) / cmd[j]
-                fault[j] = 0.0
+            seen = loe & (np.abs(cmd) > 1e-9)  # a zero command keeps the last period's gain
+            ratio = (added - noise) / np.where(seen, cmd, 1.0)
+            self._gain = np.where(seen, 1.0 + ratio, np.where(loe, self._gain, 1.0))
+            fault = np.where(loe, 0.0, fault)
         self._fault = fault
 
     def _control(self, meas: Measurement) -> np.ndarray:
@@ -200,11 +195,8 @@ class TrueFaultCancellation:
 
 @document
 @dataclass(frozen=True)
-class SMCOracleParams(SMCParams):
+class SMCOracleParams(SMCParams, OracleParams):
     """SMC gains plus what the oracle cancels."""
-
-    cancel_noise: bool = cancel_noise_field()
-    oracle_model: str = oracle_model_field()
 
 
 class SMCOracle(TrueFaultCancellation, SMC):
@@ -222,11 +214,8 @@ class SMCOracle(TrueFaultCancellation, SMC):
 
 @document
 @dataclass(frozen=True)
-class PFTCOracleParams(PFTCParams):
+class PFTCOracleParams(PFTCParams, OracleParams):
     """PFTC gains plus what the oracle cancels."""
-
-    cancel_noise: bool = cancel_noise_field()
-    oracle_model: str = oracle_model_field()
 
 
 class PFTCOracle(TrueFaultCancellation, PFTC):
@@ -245,11 +234,8 @@ class PFTCOracle(TrueFaultCancellation, PFTC):
 
 @document
 @dataclass(frozen=True)
-class AFTCOracleParams(AFTCParams):
+class AFTCOracleParams(AFTCParams, OracleParams):
     """AFTC parameters plus what the oracle cancels."""
-
-    cancel_noise: bool = cancel_noise_field()
-    oracle_model: str = oracle_model_field()
 
 
 class AFTCOracle(TrueFaultCancellation, AFTC):
