@@ -165,8 +165,7 @@ class ContactPhysics:
         d.qpos[self.base_qadr[0]] += stance_x
         if self.settle_s > 0.0:
             self._settle(q, d.qvel[self.base_dadr].copy(), dq)
-        mujoco.mj_forward(m, d)
-        mujoco.mj_rnePostConstraint(m, d)
+        mujoco.mj_forward(m, d)  # cacc, cfrc_int included (the model's sensor)
         self.stance = stance
         self._lost_s = 0.0
         self.landing[:] = np.nan
@@ -227,7 +226,7 @@ class ContactPhysics:
             if h.active:
                 self._apply_harness()
             mujoco.mj_step(m, d)
-        mujoco.mj_rnePostConstraint(m, d)
+        # cacc and cfrc_int: computed inside the last mj_step (the model's sensor).
         bad = int(d.warning.number[self._warn_bad].sum())
         ok = bool(bad == 0 and np.isfinite(d.qvel).all() and np.abs(d.qvel).max() < 1e3)
         if ok:

@@ -91,8 +91,7 @@ class PinnedPhysics:
             mujoco.mj_resetData(self.chains[s].model, d)
         self.chain.set_root_x(stance_x)
         self.chain.set_state(self.data, q, dq)
-        mujoco.mj_forward(self.model, self.data)
-        mujoco.mj_rnePostConstraint(self.model, self.data)
+        mujoco.mj_forward(self.model, self.data)  # cacc, cfrc_int included (sensor)
         self.landing[:] = np.nan
 
     def q(self) -> np.ndarray:
@@ -128,9 +127,9 @@ class PinnedPhysics:
         step = mujoco.mj_step
         for _ in range(self.n_substeps):
             step(m, d)
-        # After mj_step, kinematics, qacc and velocities belong to the start of the last
-        # substep, a consistent set for the ZMP and the reaction wrench.
-        mujoco.mj_rnePostConstraint(m, d)
+        # After mj_step the derived fields (kinematics, velocities, qacc, and cacc and
+        # cfrc_int, which the model's acceleration sensor has mj_step compute) belong to
+        # the start of the last substep: a consistent set for the ZMP and the reaction.
         # MuJoCo answers a bad qpos/qvel/qacc by resetting the data and counting a
         # warning; a NaN velocity fails the comparison too.
         w = b.warnings
@@ -146,7 +145,9 @@ class PinnedPhysics:
         new: Side = other_side(self.stance)
         q, dq = old_c.get_q(old_d), old_c.get_dq(old_d)
         foot = old_c.body_id["foot_r" if new == "right" else "foot_l"]
+        # Positions, then velocities, of the state the step ended in.
         mujoco.mj_kinematics(old_c.model, old_d)
+        mujoco.mj_comPos(old_c.model, old_d)
         ankle = old_d.xpos[foot].copy()
         xmat = old_d.xmat[foot].reshape(3, 3)
         pitch = float(np.arctan2(xmat[0, 2], xmat[0, 0]))
@@ -166,7 +167,6 @@ class PinnedPhysics:
         c.set_state(d, q, dq)
         d.time = old_d.time
         mujoco.mj_forward(c.model, d)
-        mujoco.mj_rnePostConstraint(c.model, d)
 
     # ----------------------------------------------------------------- readers
     def zmp(self) -> tuple[float, float]:

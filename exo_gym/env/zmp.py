@@ -1,7 +1,9 @@
 """Zero-moment point two independent ways, and the support-polygon margin.
 
-Both readers expect ``data`` after a dynamics evaluation followed by
-``mujoco.mj_rnePostConstraint`` (which fills ``cacc`` and ``cfrc_int``).
+Both readers expect ``data`` after a dynamics evaluation that filled ``cacc`` and
+``cfrc_int``: ``mj_forward`` or ``mj_step`` of a model from
+:func:`exo_gym.model.builder.build_spec` (its acceleration sensor has MuJoCo run
+``mj_rnePostConstraint`` inside), or any evaluation followed by that call.
 
 * :func:`zmp_multibody`: planar multi-body formula (Kajita, ch. 3)::
 

@@ -295,6 +295,16 @@ def build_spec(body: BodyModel, stance: Side, *, joints: JointParams | None = No
         a.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
         a.ctrlrange = [-limits[i], limits[i]]
 
+    # An acceleration sensor makes every mj_forward (and so every mj_step) run
+    # mj_rnePostConstraint inside the step, with the velocities the step started from:
+    # cacc and cfrc_int then belong to the same instant as the rest of the derived
+    # fields (a call after mj_step would mix in the integrated velocities).
+    acc = spec.add_sensor()
+    acc.name = "pelvis_linacc"
+    acc.type = mujoco.mjtSensor.mjSENS_FRAMELINACC
+    acc.objtype = mujoco.mjtObj.mjOBJ_BODY
+    acc.objname = "pelvis"
+
     cam = spec.worldbody.add_camera()
     cam.name = "side"
     cam.pos = [0.0, -3.2, 0.9]
