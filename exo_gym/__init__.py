@@ -17,7 +17,8 @@ def _register() -> None:
     import gymnasium as gym
 
     if "ExoFault-v0" not in gym.registry:
-        gym.register(id="ExoFault-v0", entry_point="exo_gym.env.contact_env:make_exo_env")
+        gym.register(id="ExoFault-v0", entry_point="exo_gym.env.contact_env:make_exo_env",
+                     vector_entry_point="exo_gym.env.vector:make_exo_vector_env")
     if "ExoFaultContact-v0" not in gym.registry:
         gym.register(id="ExoFaultContact-v0",
                      entry_point="exo_gym.env.contact_env:ExoFaultContactEnv",

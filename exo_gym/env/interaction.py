@@ -105,6 +105,53 @@ class CuffModel:
         np.hypot(f[:, 0], f[:, 1], out=self.force_n)
         return tau
 
+    def compute_many(self, q: np.ndarray, dq: np.ndarray, q_h: np.ndarray,
+                     dq_h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`compute` for ``n`` states at once, row by row the same bits.
+
+        Parameters
+        ----------
+        q, dq, q_h, dq_h : ndarray, shape (n, 7)
+            As for :meth:`compute`, one row per state.
+
+        Returns
+        -------
+        torque : ndarray, shape (n, 7)
+            Joint torques (N m).
+        force_n : ndarray, shape (n, 4)
+            Cuff force magnitudes (N), :data:`CUFF_NAMES` order.
+        """
+        K, B = self.K, self.B
+        rt, rs, L = self.r_t, self.r_s, self.L
+        n = q.shape[0]
+        tau = np.zeros((n, 7))
+        fxz = np.empty((n, 4, 2))
+
+        def sin_cos(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            # math's sin and cos, the ones compute uses, element by element.
+            v = x.tolist()
+            return (np.array([math.sin(a) for a in v]), np.array([math.cos(a) for a in v]))
+
+        for leg, (ih, ik) in enumerate(self._legs):
+            a_h, da_h = q_h[:, ih], dq_h[:, ih]
+            b_h, db_h = a_h - q_h[:, ik], da_h - dq_h[:, ik]
+            (sah, cah), (sbh, cbh) = sin_cos(a_h), sin_cos(b_h)
+            a_e, da_e = q[:, ih], dq[:, ih]
+            b_e, db_e = a_e - q[:, ik], da_e - dq[:, ik]
+            (sa, ca), (sb, cb) = sin_cos(a_e), sin_cos(b_e)
+            ftx = K * (rt * sah - rt * sa) + B * (rt * cah * da_h - rt * ca * da_e)
+            ftz = K * (-rt * cah - -rt * ca) + B * (rt * sah * da_h - rt * sa * da_e)
+            fsx = (K * ((L * sah + rs * sbh) - (L * sa + rs * sb))
+                   + B * ((L * cah * da_h + rs * cbh * db_h) - (L * ca * da_e + rs * cb * db_e)))
+            fsz = (K * ((-L * cah - rs * cbh) - (-L * ca - rs * cb))
+                   + B * ((L * sah * da_h + rs * sbh * db_h) - (L * sa * da_e + rs * sb * db_e)))
+            tau[:, ih] = ((rt * ca) * ftx + (rt * sa) * ftz + (L * ca + rs * cb) * fsx
+                          + (L * sa + rs * sb) * fsz)
+            tau[:, ik] = (-rs * cb) * fsx + (-rs * sb) * fsz
+            fxz[:, 2 * leg, 0], fxz[:, 2 * leg, 1] = ftx, ftz
+            fxz[:, 2 * leg + 1, 0], fxz[:, 2 * leg + 1, 1] = fsx, fsz
+        return tau, np.hypot(fxz[:, :, 0], fxz[:, :, 1])
+
     def reset(self) -> None:
         """Zero the stored forces."""
         self.force_n[:] = 0.0

@@ -61,14 +61,54 @@ class RewardTerms:
             ``{"tracking", "zmp", "effort", "interaction"}`` floats that sum to the reward.
         """
         wt, wz, we, wi = self.w
-        # ndarray.dot is np.dot (same BLAS call, same bits) without the dispatch layer;
-        # sum of the four magnitudes as Python floats, in np.add.reduce's order.
-        mse = float(err_rad.dot(err_rad)) / err_rad.size
+        # Sums of squares by numpy's reduction (in order, for seven terms), not by BLAS
+        # (whose summation order is its own): :meth:`compute_many` gives the same bits.
+        mse = float((err_rad * err_rad).sum()) / err_rad.size
         u = torque_nm * self.inv_lim
         f = cuff_force_n.tolist()
         return {
             "tracking": wt * math.exp(-mse / TRACKING_SCALE_RAD**2),
             "zmp": wz * min(1.0, max(-1.0, margin_m / ZMP_SCALE_M)),
-            "effort": -we * float(u.dot(u)) / u.size,
+            "effort": -we * float((u * u).sum()) / u.size,
             "interaction": -wi * min(sum(f) / (len(f) * FORCE_SCALE_N), 1.0),
+        }
+
+    def compute_many(self, err_rad: np.ndarray, margin_m: np.ndarray, torque_nm: np.ndarray,
+                     cuff_force_n: np.ndarray) -> dict[str, np.ndarray]:
+        """:meth:`compute` for ``n`` steps at once, row by row the same bits.
+
+        Parameters
+        ----------
+        err_rad : ndarray, shape (n, 7)
+            Tracking errors (rad).
+        margin_m : ndarray, shape (n,)
+            ZMP margins (m); finite or -inf.
+        torque_nm : ndarray, shape (n, 7)
+            Commanded torques (N m).
+        cuff_force_n : ndarray, shape (n, 4)
+            Cuff force magnitudes (N).
+
+        Returns
+        -------
+        dict
+            The four terms, each shape (n,).
+        """
+        wt, wz, we, wi = self.w
+        n_j = err_rad.shape[1]
+        mse = (err_rad * err_rad).sum(axis=1) / n_j
+        scale = TRACKING_SCALE_RAD**2
+        # math.exp, as compute uses (numpy's exp may differ from it in the last bit).
+        tracking = np.array([wt * math.exp(-v / scale) for v in mse.tolist()])
+        u = torque_nm * self.inv_lim
+        # Python's sum in compute adds the forces one after the other.
+        cols = cuff_force_n.T
+        total = cols[0].copy()
+        for c in cols[1:]:
+            total += c
+        f = total / (cuff_force_n.shape[1] * FORCE_SCALE_N)
+        return {
+            "tracking": tracking,
+            "zmp": wz * np.minimum(1.0, np.maximum(-1.0, margin_m / ZMP_SCALE_M)),
+            "effort": -we * (u * u).sum(axis=1) / n_j,
+            "interaction": -wi * np.minimum(f, 1.0),
         }

@@ -180,3 +180,54 @@ class ZmpReader:
         if f2 <= 1e-9:
             return float("nan")
         return c0 - (n1 + c2 * f0) / f2
+
+
+def zmp_many(xipos: np.ndarray, cvel: np.ndarray, cacc: np.ndarray, com: np.ndarray,
+             mass: np.ndarray, inertia_y: np.ndarray, wrench: np.ndarray,
+             com_cop: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Both ZMPs of ``n`` simulations at once, row by row the bits of :class:`ZmpReader`.
+
+    Parameters
+    ----------
+    xipos : ndarray, shape (n, b, 3)
+        Body CoM positions (m) of the ``b`` bodies of each chain (world excluded).
+    cvel, cacc : ndarray, shape (n, b, 6)
+        MuJoCo's ``cvel`` and ``cacc`` rows of those bodies.
+    com : ndarray, shape (n, 3)
+        Subtree CoM the spatial quantities refer to (the root body's).
+    mass, inertia_y : ndarray, shape (n, b)
+        Body masses (kg) and y inertias (kg m^2).
+    wrench : ndarray, shape (n, 6)
+        ``cfrc_int`` of each stance foot.
+    com_cop : ndarray, shape (n, 3)
+        Subtree CoM of the stance foot's root.
+
+    Returns
+    -------
+    zmp : ndarray, shape (n,)
+        Multi-body ZMP x (m); NaN where the vertical force would be <= 0.
+    cop : ndarray, shape (n,)
+        Centre of pressure x (m); NaN likewise.
+    """
+    c0, c2 = com[:, 0:1], com[:, 2:3]
+    px, pz = xipos[:, :, 0], xipos[:, :, 2]
+    w, v3, v5 = cvel[:, :, 1], cvel[:, :, 3], cvel[:, :, 5]
+    dw, a3, a5 = cacc[:, :, 1], cacc[:, :, 3], cacc[:, :, 5]
+    rx, rz = px - c0, pz - c2
+    vx, vz = v3 + w * rz, v5 - w * rx
+    ax = a3 + dw * rz + w * vz
+    az = a5 - dw * rx - w * vx
+    # A reduction over the leading axis of a C-ordered (b, n) array adds the bodies one
+    # after the other, as the scalar loop does (along a contiguous axis numpy would sum
+    # pairwise instead).
+    num = np.ascontiguousarray((mass * (az * px - ax * pz) - inertia_y * dw).T).sum(axis=0)
+    den = np.ascontiguousarray((mass * az).T).sum(axis=0)
+    ok = den > 1e-9
+    zmp = np.full(num.shape, np.nan)
+    np.divide(num, den, out=zmp, where=ok)
+    n1, f0, f2 = wrench[:, 1], wrench[:, 3], wrench[:, 5]
+    okc = f2 > 1e-9
+    cop = np.full(num.shape, np.nan)
+    np.divide(n1 + com_cop[:, 2] * f0, f2, out=cop, where=okc)
+    cop = np.where(okc, com_cop[:, 0] - cop, np.nan)
+    return zmp, cop

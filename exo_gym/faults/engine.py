@@ -247,6 +247,12 @@ class FaultEngine:
         }
 
     @property
+    def is_passive(self) -> bool:
+        """True if the scenario has no fault, noise or disturbance: the engine then only
+        clips the torque to the limits and passes the measurement through."""
+        return self._fast_act and self._fast_sen and self._dist.spec is None
+
+    @property
     def fault_onsets(self) -> list[tuple[str, float, str, str]]:
         """Every (joint name, onset s, channel, type), sorted by onset then joint order."""
         rows = [(j, f.onset, f.channel, f.type) for f in self.scenario.faults for j in f.joints]

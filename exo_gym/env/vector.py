@@ -1,0 +1,489 @@
+"""``ExoFault-v0`` stepped ``num_envs`` at a time: :class:`ExoFaultVectorEnv`.
+
+``gym.make_vec("ExoFault-v0", num_envs=n)`` gives this vector environment. It is the
+same environment as ``n`` copies of ``gym.make("ExoFault-v0")`` in a
+``gymnasium.vector.SyncVectorEnv``: for the same seeds the observations, rewards,
+flags and ``info`` (batched the way ``SyncVectorEnv`` batches it, with its ``_key``
+masks) are the same bit for bit, autoreset (next step) included; only the work is
+organised differently:
+
+* the plant of every copy is stepped in one call to MuJoCo's batch API
+  (:class:`exo_gym.env.batch.PhysicsBatch`, one thread);
+* what the single environment computes per step in Python (torque clipping, cuff
+  forces, the two ZMPs, support and margin, the fall test, observation, rewards,
+  ``info``) is computed for all copies at once with numpy, in the single
+  environment's order of operations (so the same bits);
+* the reference (and phase, stance, double support) is evaluated once per distinct
+  time, not once per copy;
+* the rare or stateful parts stay with each copy's own :class:`ExoFaultEnv`: reset,
+  the stance switch with its impact map, and, for scenarios with faults, noise or a
+  disturbance, the fault engine's calls (one per copy and step).
+
+``ground="contact"`` and rendering are not batched: :func:`make_exo_vector_env` then
+returns a ``SyncVectorEnv`` of single environments.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium.vector import AutoresetMode, SyncVectorEnv
+from gymnasium.vector.utils import batch_space
+
+from exo_gym.env.batch import PhysicsBatch
+from exo_gym.env.config import make_config
+from exo_gym.env.exo_env import OBS_SIZE, OBSERVATION_STRUCTURE, ExoFaultEnv
+from exo_gym.env.zmp import zmp_many
+from exo_gym.joints import JOINT_NAMES, N_JOINTS, SIDES
+
+MAX_ENVS = 65536
+_S = OBSERVATION_STRUCTURE
+_Q, _DQ, _QR, _DQR = _S["q"], _S["dq"], _S["q_ref"], _S["dq_ref"]
+_REF = slice(_S["q_ref"].start, _S["ddq_ref"].stop)
+_SIN, _COS, _STANCE = _S["phase"].start, _S["phase"].start + 1, _S["stance"].start
+_FAULT_KEYS = ("active", "type", "torque_added", "sensor_error", "torque_noise",
+               "torque_limit", "disturbance", "active_actuator", "active_sensor")
+
+
+def make_exo_vector_env(num_envs: int = 1, **kwargs: Any) -> gym.vector.VectorEnv:
+    """Vector entry point of ``ExoFault-v0`` (``gym.make_vec``).
+
+    Parameters
+    ----------
+    num_envs : int
+        Number of copies, 1 to 65536.
+    **kwargs
+        Keyword arguments of ``ExoFault-v0``.
+
+    Returns
+    -------
+    gymnasium.vector.VectorEnv
+        :class:`ExoFaultVectorEnv`; a ``SyncVectorEnv`` of single environments for
+        ``ground="contact"`` or a ``render_mode``, which are not batched.
+    """
+    _check_num_envs(num_envs)
+    if kwargs.get("ground", "pinned") == "contact" or kwargs.get("render_mode") is not None:
+        from exo_gym.env.contact_env import make_exo_env
+
+        return SyncVectorEnv([lambda: make_exo_env(**kwargs) for _ in range(num_envs)])
+    return ExoFaultVectorEnv(num_envs, **kwargs)
+
+
+def _check_num_envs(num_envs: Any) -> None:
+    if (isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer)
+            or not 1 <= num_envs <= MAX_ENVS):
+        raise ValueError(f"num_envs must be an integer in [1, {MAX_ENVS}], got {num_envs!r}")
+
+
+def _objects(values: list[Any]) -> np.ndarray:
+    """A 1-D object array of ``values`` (tuples and lists kept as elements)."""
+    out = np.empty(len(values), dtype=object)
+    for i, v in enumerate(values):
+        out[i] = v
+    return out
+
+
+class ExoFaultVectorEnv(gym.vector.VectorEnv):
+    """``num_envs`` copies of ``ExoFault-v0`` (pinned ground) stepped together.
+
+    Parameters
+    ----------
+    num_envs : int
+        Number of copies, 1 to 65536.
+    **kwargs
+        Keyword arguments of ``ExoFault-v0`` (:class:`exo_gym.env.config.EnvConfig`),
+        shared by every copy; ``ground`` must be ``"pinned"`` and ``render_mode`` None.
+
+    Notes
+    -----
+    Seeds follow ``SyncVectorEnv``: ``reset(seed=s)`` seeds copy ``i`` with ``s + i``.
+    Autoreset is gymnasium's next-step mode: the step after a copy's episode ended
+    resets it (its action is ignored) and returns its first observation and reset
+    ``info`` with reward 0 and both flags False. ``options={"reset_mask": mask}``
+    resets only the masked copies.
+    """
+
+    metadata: dict[str, Any] = {  # noqa: RUF012 (gymnasium's class attribute)
+        "autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    def __init__(self, num_envs: int = 1, **kwargs: Any) -> None:
+        _check_num_envs(num_envs)
+        cfg = make_config(**kwargs)
+        if cfg.ground != "pinned":
+            raise ValueError("ExoFaultVectorEnv batches ground='pinned' only, got "
+                             f"ground={cfg.ground!r}: use gym.make_vec('ExoFaultContact-v0', "
+                             "num_envs=n, vectorization_mode='sync')")
+        if cfg.render_mode is not None:
+            raise ValueError("ExoFaultVectorEnv does not render (render_mode must be None); "
+                             "render a single gym.make('ExoFault-v0', render_mode='rgb_array')")
+        self.num_envs = int(num_envs)
+        self.config = cfg
+        self.envs = [ExoFaultEnv(**kwargs) for _ in range(self.num_envs)]
+        e0 = self.envs[0]
+        self.single_observation_space = e0.observation_space
+        self.single_action_space = e0.action_space
+        self.observation_space = batch_space(e0.observation_space, self.num_envs)
+        self.action_space = batch_space(e0.action_space, self.num_envs)
+        self.render_mode = None
+        self.dt = e0.dt
+        self.reference = e0.reference
+        self.torque_limits = e0.torque_limits.copy()
+        self._neg_lim = -self.torque_limits
+        self._passive = e0.fault_engine.is_passive
+        self._interaction = cfg.interaction
+        self._n_sub = cfg.n_substeps
+        self._n_steps = e0.n_steps
+        # Index maps of each stance model (the same in every copy: one builder).
+        ch = e0.physics.chains
+        bd = e0.physics._bound
+        self._qadr = np.stack([ch[s].qadr for s in SIDES])
+        self._dadr = np.stack([ch[s].dadr for s in SIDES])
+        self._root = np.array([ch[s].root_body for s in SIDES])
+        self._root_cop = np.array([ch[s].model.body_rootid[ch[s].root_body] for s in SIDES])
+        self._heel = np.array([bd[s].stance_heel for s in SIDES])
+        self._toe = np.array([bd[s].stance_toe for s in SIDES])
+        self._sw_heel = np.array([bd[s].swing_heel for s in SIDES])
+        self._sw_toe = np.array([bd[s].swing_toe for s in SIDES])
+        self._feet = np.stack([bd[s].feet for s in SIDES])
+        n = self.num_envs
+        nb = e0.physics.model.nbody - 1
+        self._mass = np.zeros((n, 2, nb))
+        self._iy = np.zeros((n, 2, nb))
+        self.physics = PhysicsBatch([env.physics.chains["right"].model for env in self.envs])
+        st = self.physics.state
+        off = self.physics.offset
+        self._qpos, self._qvel = st[:, off["qpos"]], st[:, off["qvel"]]
+        self._ctrl, self._qfrc = st[:, off["ctrl"]], st[:, off["qfrc_applied"]]
+        warn = mujoco.mjtWarning
+        self._warn_bad = [int(x) for x in (warn.mjWARN_BADQACC, warn.mjWARN_BADQVEL,
+                                           warn.mjWARN_BADQPOS)]
+        self._rows = np.arange(n)
+        self._k = np.zeros(n, dtype=np.int64)
+        self._stance = np.zeros(n, dtype=np.intp)
+        self._obs = np.zeros((n, OBS_SIZE))
+        self._q_prev = np.zeros((n, N_JOINTS))
+        self._neg_margin = np.zeros(n)
+        self._fell = np.zeros(n, dtype=bool)
+        self._force_n = np.zeros((n, 4))
+        # The last step's ZMP quantities, reported again by a step that diverges.
+        self._lz = {"zmp": np.full(n, np.nan), "cop": np.full(n, np.nan),
+                    "margin": np.full(n, np.nan), "double": np.ones(n, dtype=bool),
+                    "lo": np.full(n, np.nan), "hi": np.full(n, np.nan)}
+        self._autoreset = np.zeros(n, dtype=bool)
+        self._reward_names = e0.rewards.names
+        self.closed = False
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, *, seed: int | list[int | None] | None = None,
+              options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset every copy (or those of ``options["reset_mask"]``).
+
+        Parameters
+        ----------
+        seed : int or list, optional
+            ``s`` seeds copy ``i`` with ``s + i``; a list gives each copy its seed.
+        options : dict, optional
+            ``{"reset_mask": ndarray of bool, shape (num_envs,)}`` to reset some copies.
+
+        Returns
+        -------
+        observations : ndarray, shape (num_envs, 38)
+        info : dict
+            Batched reset ``info`` of the reset copies (``SyncVectorEnv``'s layout).
+        """
+        n = self.num_envs
+        if seed is None:
+            seeds: list[int | None] = [None] * n
+        elif isinstance(seed, int | np.integer) and not isinstance(seed, bool):
+            seeds = [int(seed) + i for i in range(n)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != n:
+                raise ValueError(f"seed must be an int or a list of {n} seeds, got {seed!r}")
+        mask = np.ones(n, dtype=bool)
+        if options is not None and "reset_mask" in options:
+            mask = np.asarray(options["reset_mask"])
+            if mask.shape != (n,) or mask.dtype != np.bool_ or not mask.any():
+                raise ValueError(f"options['reset_mask'] must be a bool array of shape ({n},) "
+                                 "with at least one True")
+        infos: dict[str, Any] = {}
+        for i in np.flatnonzero(mask):
+            _, info = self.envs[i].reset(seed=seeds[i])
+            self._adopt(int(i))
+            infos = self._add_info(infos, info, int(i))
+        self._autoreset[mask] = False
+        return self._obs.copy(), infos
+
+    def _adopt(self, i: int) -> None:
+        """Make copy ``i``'s freshly reset state the batch's row ``i``."""
+        env = self.envs[i]
+        ph = env.physics
+        self.physics.load(i, ph.model, ph.data)
+        for s, side in enumerate(SIDES):
+            c = ph.chains[side]
+            self._mass[i, s] = c.body_mass
+            self._iy[i, s] = c.body_inertia_y
+        self._k[i] = 0
+        self._stance[i] = SIDES.index(ph.stance)
+        self._obs[i] = env._obs
+        self._q_prev[i] = env._q_meas_prev
+        self._neg_margin[i] = 0.0
+        self._fell[i] = False
+        self._force_n[i] = env.cuffs.force_n
+        for key, v in (("zmp", np.nan), ("cop", np.nan), ("margin", np.nan),
+                       ("double", True), ("lo", np.nan), ("hi", np.nan)):
+            self._lz[key][i] = v
+
+    # ------------------------------------------------------------------ step
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                 np.ndarray, dict[str, Any]]:
+        """Step every copy one control period (reset those whose episode ended).
+
+        Parameters
+        ----------
+        actions : array_like, shape (num_envs, 7)
+            Commanded joint torques (N m) per copy; non-finite values raise
+            ``ValueError`` (naming the copy and joints) in the copies that step.
+
+        Returns
+        -------
+        observations : ndarray, shape (num_envs, 38)
+        rewards : ndarray, shape (num_envs,)
+        terminations, truncations : ndarray, shape (num_envs,), bool
+        info : dict
+            ``info`` of ``ExoFault-v0`` batched as ``SyncVectorEnv`` batches it.
+        """
+        n = self.num_envs
+        a = np.asarray(actions, dtype=np.float64)
+        if a.shape != (n, N_JOINTS):
+            raise ValueError(f"actions must have shape ({n}, 7) (torques in N m), got {a.shape}")
+        resetting = self._autoreset.copy()
+        stepping = ~resetting
+        any_reset = bool(resetting.any())
+        bad = ~np.isfinite(a) & stepping[:, None]
+        if bad.any():
+            i = int(np.flatnonzero(bad.any(axis=1))[0])
+            names = [JOINT_NAMES[j] for j in np.flatnonzero(bad[i])]
+            raise ValueError(f"action of env {i} is not finite for joint(s) {names}: {a[i]}")
+        live = np.flatnonzero(stepping)
+        dt = self.dt
+        tau_cmd = np.minimum(np.maximum(a, self._neg_lim), self.torque_limits)
+        saturated = tau_cmd != a
+        k = self._k
+        t = k * dt
+        S = self._stance
+        qadr, dadr = self._qadr[S], self._dadr[S]
+        q = np.take_along_axis(self._qpos, qadr, 1)
+        dq = np.take_along_axis(self._qvel, dadr, 1)
+        envs = self.envs
+        if self._passive:
+            tau_del = np.maximum(tau_cmd, self._neg_lim)
+            np.minimum(tau_del, self.torque_limits, out=tau_del)
+            extra = np.zeros((n, N_JOINTS))
+        else:
+            tau_del = tau_cmd.copy()
+            extra = np.zeros((n, N_JOINTS))
+            for i in live.tolist():
+                eng = envs[i].fault_engine
+                ti = float(t[i])
+                tau_del[i] = eng.actuator(ti, tau_cmd[i], q[i], dq[i])
+                extra[i] = eng.disturbance(ti)
+        if self._interaction:
+            q_h, dq_h = self._obs[:, _QR], self._obs[:, _DQR]
+            if not all(env._intent is not None and env._intent.exact for env in envs):
+                q_h, dq_h = q_h.copy(), dq_h.copy()
+                for i in live.tolist():
+                    intent = envs[i]._intent
+                    if intent is not None and not intent.exact:
+                        qi, dqi, _ = intent.evaluate(float(t[i]))
+                        q_h[i], dq_h[i] = qi, dqi
+            cuff_tau, force_n = envs[0].cuffs.compute_many(q, dq, q_h, dq_h)
+            extra = extra + cuff_tau
+            self._force_n[stepping] = force_n[stepping]
+        # ---- physics
+        self._ctrl[:] = tau_del
+        np.put_along_axis(self._qfrc, dadr, extra, 1)
+        failed = self.physics.step(self._n_sub, None if not any_reset else live)
+        k_new = k + stepping
+        t_new = k_new * dt
+        warn = self.physics.warnings
+        i0, i1, i2 = self._warn_bad
+        qv = self._qvel
+        ok = (~failed & (warn[:, i0] == 0) & (warn[:, i1] == 0) & (warn[:, i2] == 0)
+              & ((qv > -1e3) & (qv < 1e3)).all(axis=1))
+        out = self.physics.out
+        root, rows = self._root[S], self._rows
+        zmp, cop = zmp_many(out["xipos"][:, 1:], out["cvel"][:, 1:], out["cacc"][:, 1:],
+                            out["subtree_com"][rows, root], self._mass[rows, S],
+                            self._iy[rows, S], out["cfrc_int"][rows, root],
+                            out["subtree_com"][rows, self._root_cop[S]])
+        # ---- per distinct time: double support (at t), stance, phase, reference (at t_new)
+        ref = self.reference
+        double = np.zeros(n, dtype=bool)
+        new_stance = S.copy()
+        phase = np.zeros(n)
+        ref_rows = np.empty((n, 3 * N_JOINTS))
+        sincos = np.zeros((n, 2))
+        for kk in np.unique(k).tolist():
+            m = k == kk
+            double[m] = ref.double_support(kk * dt)
+        for kk in np.unique(k_new).tolist():
+            m = k_new == kk
+            tn = kk * dt
+            new_stance[m] = SIDES.index(ref.stance(tn))
+            p = ref.phase(tn)
+            phase[m] = p
+            ref_rows[m] = ref.evaluate_stacked(tn)
+            sincos[m] = (math.sin(2 * math.pi * p), math.cos(2 * math.pi * p))
+        xp = out["site_xpos"]
+        feet_x = xp[rows[:, None], self._feet[S], 0]
+        lo = np.where(double, feet_x.min(axis=1), xp[rows, self._heel[S], 0])
+        hi = np.where(double, feet_x.max(axis=1), xp[rows, self._toe[S], 0])
+        finite = np.isfinite(zmp)
+        margin = np.where(finite, np.minimum(zmp - lo, hi - zmp), -math.inf)
+        com = out["subtree_com"][rows, root][:, ::2].copy()
+        clearance = np.minimum(xp[rows, self._sw_heel[S], 2], xp[rows, self._sw_toe[S], 2])
+        # ---- stance switches (each copy's own physics: impact map, new root)
+        switched = (new_stance != S) & ok & stepping
+        landing = np.zeros((n, 4))
+        sw_ids = np.flatnonzero(switched).tolist()
+        for i in sw_ids:
+            ph = envs[i].physics
+            self.physics.save(i, ph.model, ph.data)
+            ph.switch_stance()
+            self.physics.load(i, ph.model, ph.data)
+            S[i] = SIDES.index(ph.stance)
+            landing[i] = ph.landing
+            com[i] = ph.com()
+            clearance[i] = ph.swing_clearance()
+        if sw_ids:
+            qadr, dadr = self._qadr[S], self._dadr[S]
+        q_true = np.take_along_axis(self._qpos, qadr, 1)
+        dq_true = np.take_along_axis(self._qvel, dadr, 1)
+        if self._passive:
+            q_meas = q_true.copy()
+        else:
+            q_meas = q_true.copy()
+            for i in live.tolist():
+                q_meas[i] = envs[i].fault_engine.sensor(float(t_new[i]), q_true[i])
+        # ---- observation (rows that stepped and did not diverge)
+        new_obs = np.empty_like(self._obs)
+        new_obs[:, _Q] = q_meas
+        dqo = new_obs[:, _DQ]
+        np.subtract(q_meas, self._q_prev, out=dqo)
+        dqo /= dt
+        new_obs[:, _REF] = ref_rows
+        new_obs[:, _SIN], new_obs[:, _COS] = sincos[:, 0], sincos[:, 1]
+        new_obs[:, _STANCE] = (S == 0)
+        good = ok & stepping
+        self._obs[good] = new_obs[good]
+        self._q_prev[good] = q_meas[good]
+        # ---- fall, rewards, flags
+        neg = np.where(margin < 0.0, self._neg_margin + dt, 0.0)
+        self._neg_margin[good] = neg[good]
+        self._fell[good] |= neg[good] > self.config.fall_tolerance_s
+        terms = envs[0].rewards.compute_many(q_true - new_obs[:, _QR], margin, tau_cmd,
+                                             self._force_n)
+        names = self._reward_names
+        reward = terms[names[0]] + terms[names[1]] + terms[names[2]] + terms[names[3]]
+        term_flag = self._fell & self.config.terminate_on_fall
+        terminated = np.where(ok, term_flag, True)
+        truncated = ok & (k_new >= self._n_steps) & ~terminated
+        reward = np.where(ok, reward, 0.0)
+        self._k[stepping] = k_new[stepping]
+        # ---- info
+        fault = self._fault_info(tau_cmd, tau_del, q_meas, q_true, live)
+        bad_rows = ~ok & stepping
+        lz = self._lz
+        if bad_rows.any():
+            for key, arr in (("zmp", zmp), ("cop", cop), ("margin", margin), ("double", double),
+                             ("lo", lo), ("hi", hi)):
+                arr[bad_rows] = lz[key][bad_rows]
+            for i in np.flatnonzero(bad_rows).tolist():
+                phase[i] = ref.phase(float(t_new[i]))
+        for key, arr in (("zmp", zmp), ("cop", cop), ("margin", margin), ("double", double),
+                         ("lo", lo), ("hi", hi)):
+            lz[key][good] = arr[good]
+        q_ref = new_obs[:, _QR].copy()
+        dq_ref = new_obs[:, _DQR].copy()
+        if bad_rows.any():
+            q_ref[bad_rows] = self._obs[bad_rows][:, _QR]
+            dq_ref[bad_rows] = self._obs[bad_rows][:, _DQR]
+            for name in names:
+                terms[name] = np.where(bad_rows, 0.0, terms[name])
+        info = self._batched({
+            "time": t_new, "phase": phase, "q_true": q_true, "dq_true": dq_true,
+            "q_ref": q_ref, "dq_ref": dq_ref, "torque_command": tau_cmd,
+            "torque_delivered": tau_del, "saturated": saturated, "com": com,
+            "cuff_force_n": self._force_n.copy(),
+            "stance": _objects([SIDES[s] for s in S.tolist()]),
+            "stance_switched": switched, "landing": landing,
+            "swing_clearance_m": clearance, "fell": self._fell.copy(),
+            "diverged": ~ok, "fault": fault,
+            "zmp": zmp, "zmp_cop": cop,
+            "support": _objects(list(zip(lo.tolist(), hi.tolist(), strict=True))),
+            "zmp_margin": margin, "double_support": double,
+            **{f"reward_{k}": terms[k] for k in names},
+        })
+        obs = self._obs.copy()
+        if any_reset:
+            for i in np.flatnonzero(resetting).tolist():
+                obs_i, info_i = envs[i].reset()
+                self._adopt(i)
+                obs[i] = obs_i
+                reward[i] = 0.0
+                terminated[i] = truncated[i] = False
+                self._put_row(info, info_i, i)
+        self._autoreset = terminated | truncated
+        return obs, reward, terminated, truncated, info
+
+    # ------------------------------------------------------------------ info
+    def _fault_info(self, tau_cmd: np.ndarray, tau_del: np.ndarray, q_meas: np.ndarray,
+                    q_true: np.ndarray, live: np.ndarray) -> dict[str, Any]:
+        """The ``fault`` entry of the batched ``info``."""
+        n = self.num_envs
+        if self._passive:
+            no = np.zeros((n, N_JOINTS), dtype=bool)
+            return {
+                "active": no, "type": _objects([[""] * N_JOINTS for _ in range(n)]),
+                "torque_added": tau_del - tau_cmd, "sensor_error": q_meas - q_true,
+                "torque_noise": np.zeros((n, N_JOINTS)),
+                "torque_limit": np.tile(self.torque_limits, (n, 1)),
+                "disturbance": np.zeros((n, N_JOINTS)),
+                "active_actuator": no.copy(), "active_sensor": no.copy(),
+            }
+        rows = [self.envs[i].fault_engine.info() for i in range(n)]
+        out: dict[str, Any] = {}
+        for key in _FAULT_KEYS:
+            vals = [r[key] for r in rows]
+            out[key] = _objects(vals) if key == "type" else np.stack(vals)
+        return out
+
+    def _batched(self, values: dict[str, Any]) -> dict[str, Any]:
+        """``values`` (each batched) with ``SyncVectorEnv``'s all-true ``_key`` masks."""
+        n = self.num_envs
+        out: dict[str, Any] = {}
+        for key, v in values.items():
+            out[key] = self._batched(v) if isinstance(v, dict) else v
+            out[f"_{key}"] = np.ones(n, dtype=bool)
+        return out
+
+    def _put_row(self, info: dict[str, Any], row: dict[str, Any], i: int) -> None:
+        """Write one copy's own ``info`` into row ``i`` of the batched ``info``."""
+        for key, v in row.items():
+            if isinstance(v, dict):
+                self._put_row(info[key], v, i)
+            else:
+                info[key][i] = v
+
+    def close_extras(self, **kwargs: Any) -> None:
+        """Free the physics batch and the copies."""
+        self.physics.close()
+        for env in self.envs:
+            env.close()
+
+
