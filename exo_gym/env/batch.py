@@ -57,6 +57,7 @@ def _lib() -> ctypes.CDLL:
         "mjb_status": (_VP, [_VP]),
         "mjb_error": (ctypes.c_char_p, [_VP, _CI]),
         "mjb_output": (_VP, [_VP, ctypes.c_char_p, ctypes.POINTER(_CI), ctypes.POINTER(_CI)]),
+        "mjb_expand": (_VP, [_VP, ctypes.c_char_p, ctypes.POINTER(_CI), ctypes.POINTER(_CI)]),
     }
     for name, (res, args) in proto.items():
         f = getattr(lib, name)
@@ -75,9 +76,14 @@ class PhysicsBatch:
     ----------
     models : list of mujoco.MjModel
         One model per simulation (kept alive here); all with the layout of the first.
+    shared : bool
+        The models differ at most in ``body_pos`` (a stance foot placed elsewhere):
+        every simulation then runs on the batch's copy of the first model with its own
+        ``body_pos`` (one model in the cache instead of ``nsim``). Otherwise each runs
+        on its own model.
     """
 
-    def __init__(self, models: list[mujoco.MjModel]) -> None:
+    def __init__(self, models: list[mujoco.MjModel], shared: bool = False) -> None:
         if not models:
             raise ValueError("models must hold at least one MjModel")
         lib = self._lib = _lib()
@@ -89,7 +95,17 @@ class PhysicsBatch:
             raise RuntimeError(f"mjb_makeBatch failed: {err.value.decode()}")
         self._ptr: int | None = ptr
         self._models = list(models)
-        self._dirty = True
+        self.shared = bool(shared)
+        self._dirty = not self.shared
+        self._body_pos: np.ndarray | None = None
+        if self.shared:
+            size, elem = _CI(), _CI()
+            addr = lib.mjb_expand(ptr, b"body_pos", ctypes.byref(size), ctypes.byref(elem))
+            if not addr:
+                raise RuntimeError("mjb_expand could not give body_pos per simulation")
+            self._body_pos = _view(addr, (self.nsim, size.value), ctypes.c_double)
+            for i, m in enumerate(models):
+                self._body_pos[i] = m.body_pos.ravel()
         nstate = lib.mjb_nstate(ptr)
         base = lib.mjb_state(ptr)
         self.state = _view(base, (self.nsim, nstate), ctypes.c_double)
@@ -121,7 +137,10 @@ class PhysicsBatch:
     def set_model(self, sim: int, model: mujoco.MjModel) -> None:
         """Run simulation ``sim`` on ``model`` from the next step (also after editing it)."""
         self._models[sim] = model
-        self._dirty = True
+        if self._body_pos is not None:
+            self._body_pos[sim] = model.body_pos.ravel()
+        else:
+            self._dirty = True
 
     def load(self, sim: int, model: mujoco.MjModel, data: mujoco.MjData) -> None:
         """Make ``data``'s state (of ``model``) simulation ``sim``'s; clear its warnings."""
@@ -175,6 +194,7 @@ class PhysicsBatch:
             self.state = np.zeros((0, self.state.shape[1]))
             self.warnings = np.zeros((0, self.warnings.shape[1]), dtype=np.intc)
             self.out = {}
+            self._body_pos = None
 
     def __del__(self) -> None:
         self.close()

@@ -18,8 +18,6 @@ joint-space spring ``K r^2 (q_h - q)`` of the method notes.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from exo_gym.joints import leg_indices
@@ -73,21 +71,27 @@ class CuffModel:
         K, B = self.K, self.B
         rt, rs, L = self.r_t, self.r_s, self.L
         tau = self.torque
-        # Python floats: four legs' worth of scalar trigonometry is cheaper than numpy.
+        # Python floats for the arithmetic (cheaper than numpy on a few values); the
+        # sines and cosines of the eight angles by numpy, as compute_many takes them.
         qe, dqe, qh, dqh = q.tolist(), dq.tolist(), q_h.tolist(), dq_h.tolist()
         t = [0.0] * 7
         fs: list[float] = []
-        sin, cos = math.sin, math.cos
+        ang: list[float] = []
         for ih, ik in self._legs:
+            ang += (qh[ih], qh[ih] - qh[ik], qe[ih], qe[ih] - qe[ik])
+        a = np.array(ang)
+        sins, coss = np.sin(a).tolist(), np.cos(a).tolist()
+        for leg, (ih, ik) in enumerate(self._legs):
             # Thigh cuff r_t (sin a, -cos a), shank cuff L (sin a, -cos a) + r_s (sin b,
             # -cos b), a the hip angle and b = hip - knee; the wearer's (h) and the
             # exoskeleton's (e) points and velocities.
-            a_h, da_h = qh[ih], dqh[ih]
-            b_h, db_h = a_h - qh[ik], da_h - dqh[ik]
-            sah, cah, sbh, cbh = sin(a_h), cos(a_h), sin(b_h), cos(b_h)
-            a_e, da_e = qe[ih], dqe[ih]
-            b_e, db_e = a_e - qe[ik], da_e - dqe[ik]
-            sa, ca, sb, cb = sin(a_e), cos(a_e), sin(b_e), cos(b_e)
+            j = 4 * leg
+            da_h = dqh[ih]
+            db_h = da_h - dqh[ik]
+            sah, sbh, sa, sb = sins[j:j + 4]
+            cah, cbh, ca, cb = coss[j:j + 4]
+            da_e = dqe[ih]
+            db_e = da_e - dqe[ik]
             ftx = K * (rt * sah - rt * sa) + B * (rt * cah * da_h - rt * ca * da_e)
             ftz = K * (-rt * cah - -rt * ca) + B * (rt * sah * da_h - rt * sa * da_e)
             fsx = (K * ((L * sah + rs * sbh) - (L * sa + rs * sb))
@@ -127,18 +131,23 @@ class CuffModel:
         tau = np.zeros((n, 7))
         fxz = np.empty((n, 4, 2))
 
-        def sin_cos(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            # math's sin and cos, the ones compute uses, element by element.
-            v = x.tolist()
-            return (np.array([math.sin(a) for a in v]), np.array([math.cos(a) for a in v]))
-
+        # The angles in compute's order, (n, 8): numpy's sin and cos of the same values.
+        ang = np.empty((n, 8))
         for leg, (ih, ik) in enumerate(self._legs):
-            a_h, da_h = q_h[:, ih], dq_h[:, ih]
-            b_h, db_h = a_h - q_h[:, ik], da_h - dq_h[:, ik]
-            (sah, cah), (sbh, cbh) = sin_cos(a_h), sin_cos(b_h)
-            a_e, da_e = q[:, ih], dq[:, ih]
-            b_e, db_e = a_e - q[:, ik], da_e - dq[:, ik]
-            (sa, ca), (sb, cb) = sin_cos(a_e), sin_cos(b_e)
+            j = 4 * leg
+            ang[:, j] = q_h[:, ih]
+            ang[:, j + 1] = q_h[:, ih] - q_h[:, ik]
+            ang[:, j + 2] = q[:, ih]
+            ang[:, j + 3] = q[:, ih] - q[:, ik]
+        sins, coss = np.sin(ang), np.cos(ang)
+        for leg, (ih, ik) in enumerate(self._legs):
+            j = 4 * leg
+            da_h = dq_h[:, ih]
+            db_h = da_h - dq_h[:, ik]
+            sah, sbh, sa, sb = (sins[:, j + c] for c in range(4))
+            cah, cbh, ca, cb = (coss[:, j + c] for c in range(4))
+            da_e = dq[:, ih]
+            db_e = da_e - dq[:, ik]
             ftx = K * (rt * sah - rt * sa) + B * (rt * cah * da_h - rt * ca * da_e)
             ftz = K * (-rt * cah - -rt * ca) + B * (rt * sah * da_h - rt * sa * da_e)
             fsx = (K * ((L * sah + rs * sbh) - (L * sa + rs * sb))

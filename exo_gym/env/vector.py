@@ -81,10 +81,18 @@ def _check_num_envs(num_envs: Any) -> None:
 
 def _objects(values: list[Any]) -> np.ndarray:
     """A 1-D object array of ``values`` (tuples and lists kept as elements)."""
-    out = np.empty(len(values), dtype=object)
-    for i, v in enumerate(values):
-        out[i] = v
-    return out
+    return np.fromiter(values, dtype=object, count=len(values))
+
+
+_SIDE_NAMES = np.array(SIDES, dtype=object)
+
+
+def _groups(k: np.ndarray) -> list[tuple[int, Any]]:
+    """``(value, rows)`` for each distinct step count in ``k`` (rows a mask or a slice)."""
+    k0 = int(k[0])
+    if (k == k0).all():
+        return [(k0, slice(None))]
+    return [(int(v), k == v) for v in np.unique(k).tolist()]
 
 
 class ExoFaultVectorEnv(gym.vector.VectorEnv):
@@ -137,30 +145,18 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
         self._interaction = cfg.interaction
         self._n_sub = cfg.n_substeps
         self._n_steps = e0.n_steps
-        # Index maps of each stance model (the same in every copy: one builder).
-        ch = e0.physics.chains
-        bd = e0.physics._bound
-        self._qadr = np.stack([ch[s].qadr for s in SIDES])
-        self._dadr = np.stack([ch[s].dadr for s in SIDES])
-        self._root = np.array([ch[s].root_body for s in SIDES])
-        self._root_cop = np.array([ch[s].model.body_rootid[ch[s].root_body] for s in SIDES])
-        self._heel = np.array([bd[s].stance_heel for s in SIDES])
-        self._toe = np.array([bd[s].stance_toe for s in SIDES])
-        self._sw_heel = np.array([bd[s].swing_heel for s in SIDES])
-        self._sw_toe = np.array([bd[s].swing_toe for s in SIDES])
-        self._feet = np.stack([bd[s].feet for s in SIDES])
         n = self.num_envs
         nb = e0.physics.model.nbody - 1
         self._mass = np.zeros((n, 2, nb))
         self._iy = np.zeros((n, 2, nb))
-        self.physics = PhysicsBatch([env.physics.chains["right"].model for env in self.envs])
-        st = self.physics.state
-        off = self.physics.offset
-        self._qpos, self._qvel = st[:, off["qpos"]], st[:, off["qvel"]]
-        self._ctrl, self._qfrc = st[:, off["ctrl"]], st[:, off["qfrc_applied"]]
-        warn = mujoco.mjtWarning
-        self._warn_bad = [int(x) for x in (warn.mjWARN_BADQACC, warn.mjWARN_BADQVEL,
-                                           warn.mjWARN_BADQPOS)]
+        # One bank of plants per stance. Without model uncertainty every copy's plant is
+        # the same model but for where its stance foot stands: a bank then runs one
+        # model with per-copy body positions.
+        unc = self.envs[0].scenario.uncertainty
+        shared = all(getattr(unc, f) == 0.0 for f in ("mass", "inertia", "com", "friction"))
+        right, left = (_Bank([env.physics.chains[side].model for env in self.envs], shared,
+                             e0.physics, side) for side in SIDES)
+        self._banks: tuple[_Bank, _Bank] = (right, left)
         self._rows = np.arange(n)
         self._k = np.zeros(n, dtype=np.int64)
         self._stance = np.zeros(n, dtype=np.intp)
@@ -174,6 +170,7 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
                     "margin": np.full(n, np.nan), "double": np.ones(n, dtype=bool),
                     "lo": np.full(n, np.nan), "hi": np.full(n, np.nan)}
         self._autoreset = np.zeros(n, dtype=bool)
+        self._exact = np.ones(n, dtype=bool)  # the wearer intends the reference
         self._reward_names = e0.rewards.names
         self.closed = False
 
@@ -201,7 +198,7 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
         elif isinstance(seed, int | np.integer) and not isinstance(seed, bool):
             seeds = [int(seed) + i for i in range(n)]
         else:
-            seeds = list(seed)
+            seeds = list(seed)  # type: ignore[arg-type]
             if len(seeds) != n:
                 raise ValueError(f"seed must be an int or a list of {n} seeds, got {seed!r}")
         mask = np.ones(n, dtype=bool)
@@ -222,7 +219,7 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
         """Make copy ``i``'s freshly reset state the batch's row ``i``."""
         env = self.envs[i]
         ph = env.physics
-        self.physics.load(i, ph.model, ph.data)
+        self._banks[SIDES.index(ph.stance)].batch.load(i, ph.model, ph.data)
         for s, side in enumerate(SIDES):
             c = ph.chains[side]
             self._mass[i, s] = c.body_mass
@@ -234,6 +231,7 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
         self._neg_margin[i] = 0.0
         self._fell[i] = False
         self._force_n[i] = env.cuffs.force_n
+        self._exact[i] = env._intent is None or env._intent.exact
         for key, v in (("zmp", np.nan), ("cop", np.nan), ("margin", np.nan),
                        ("double", True), ("lo", np.nan), ("hi", np.nan)):
             self._lz[key][i] = v
@@ -267,8 +265,8 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
         bad = ~np.isfinite(a) & stepping[:, None]
         if bad.any():
             i = int(np.flatnonzero(bad.any(axis=1))[0])
-            names = [JOINT_NAMES[j] for j in np.flatnonzero(bad[i])]
-            raise ValueError(f"action of env {i} is not finite for joint(s) {names}: {a[i]}")
+            bad_j = [JOINT_NAMES[j] for j in np.flatnonzero(bad[i])]
+            raise ValueError(f"action of env {i} is not finite for joint(s) {bad_j}: {a[i]}")
         live = np.flatnonzero(stepping)
         dt = self.dt
         tau_cmd = np.minimum(np.maximum(a, self._neg_lim), self.torque_limits)
@@ -276,9 +274,8 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
         k = self._k
         t = k * dt
         S = self._stance
-        qadr, dadr = self._qadr[S], self._dadr[S]
-        q = np.take_along_axis(self._qpos, qadr, 1)
-        dq = np.take_along_axis(self._qvel, dadr, 1)
+        pick = _Picker(S)
+        q, dq = self._joint_state(pick)
         envs = self.envs
         if self._passive:
             tau_del = np.maximum(tau_cmd, self._neg_lim)
@@ -294,7 +291,7 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
                 extra[i] = eng.disturbance(ti)
         if self._interaction:
             q_h, dq_h = self._obs[:, _QR], self._obs[:, _DQR]
-            if not all(env._intent is not None and env._intent.exact for env in envs):
+            if not self._exact.all():
                 q_h, dq_h = q_h.copy(), dq_h.copy()
                 for i in live.tolist():
                     intent = envs[i]._intent
@@ -305,22 +302,25 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
             extra = extra + cuff_tau
             self._force_n[stepping] = force_n[stepping]
         # ---- physics
-        self._ctrl[:] = tau_del
-        np.put_along_axis(self._qfrc, dadr, extra, 1)
-        failed = self.physics.step(self._n_sub, None if not any_reset else live)
+        banks = self._banks
+        for b, bank in enumerate(banks):
+            if pick.used[b]:
+                bank.ctrl[:] = tau_del
+                bank.qfrc[:, bank.dadr] = extra
+        failed = np.zeros(n, dtype=bool)
+        for b, bank in enumerate(banks):
+            if pick.used[b]:
+                if pick.only == b and not any_reset:
+                    failed |= bank.batch.step(self._n_sub)
+                else:
+                    ids = np.flatnonzero((S == b) & stepping)
+                    if ids.size:
+                        failed |= bank.batch.step(self._n_sub, ids)
         k_new = k + stepping
         t_new = k_new * dt
-        warn = self.physics.warnings
-        i0, i1, i2 = self._warn_bad
-        qv = self._qvel
-        ok = (~failed & (warn[:, i0] == 0) & (warn[:, i1] == 0) & (warn[:, i2] == 0)
-              & ((qv > -1e3) & (qv < 1e3)).all(axis=1))
-        out = self.physics.out
-        root, rows = self._root[S], self._rows
-        zmp, cop = zmp_many(out["xipos"][:, 1:], out["cvel"][:, 1:], out["cacc"][:, 1:],
-                            out["subtree_com"][rows, root], self._mass[rows, S],
-                            self._iy[rows, S], out["cfrc_int"][rows, root],
-                            out["subtree_com"][rows, self._root_cop[S]])
+        ok = ~failed & pick.of(banks, lambda bank, b: bank.healthy())
+        zmp, cop = pick.of(banks, lambda bank, b: bank.zmp(self._mass[:, b], self._iy[:, b]),
+                           pair=True)
         # ---- per distinct time: double support (at t), stance, phase, reference (at t_new)
         ref = self.reference
         double = np.zeros(n, dtype=bool)
@@ -328,42 +328,36 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
         phase = np.zeros(n)
         ref_rows = np.empty((n, 3 * N_JOINTS))
         sincos = np.zeros((n, 2))
-        for kk in np.unique(k).tolist():
-            m = k == kk
+        for kk, m in _groups(k):
             double[m] = ref.double_support(kk * dt)
-        for kk in np.unique(k_new).tolist():
-            m = k_new == kk
+        for kk, m in _groups(k_new):
             tn = kk * dt
             new_stance[m] = SIDES.index(ref.stance(tn))
             p = ref.phase(tn)
             phase[m] = p
             ref_rows[m] = ref.evaluate_stacked(tn)
             sincos[m] = (math.sin(2 * math.pi * p), math.cos(2 * math.pi * p))
-        xp = out["site_xpos"]
-        feet_x = xp[rows[:, None], self._feet[S], 0]
-        lo = np.where(double, feet_x.min(axis=1), xp[rows, self._heel[S], 0])
-        hi = np.where(double, feet_x.max(axis=1), xp[rows, self._toe[S], 0])
+        lo, hi = pick.of(banks, lambda bank, b: bank.support(double), pair=True)
         finite = np.isfinite(zmp)
         margin = np.where(finite, np.minimum(zmp - lo, hi - zmp), -math.inf)
-        com = out["subtree_com"][rows, root][:, ::2].copy()
-        clearance = np.minimum(xp[rows, self._sw_heel[S], 2], xp[rows, self._sw_toe[S], 2])
+        com = pick.of(banks, lambda bank, b: bank.com())
+        clearance = pick.of(banks, lambda bank, b: bank.clearance())
         # ---- stance switches (each copy's own physics: impact map, new root)
         switched = (new_stance != S) & ok & stepping
         landing = np.zeros((n, 4))
         sw_ids = np.flatnonzero(switched).tolist()
         for i in sw_ids:
             ph = envs[i].physics
-            self.physics.save(i, ph.model, ph.data)
+            banks[S[i]].batch.save(i, ph.model, ph.data)
             ph.switch_stance()
-            self.physics.load(i, ph.model, ph.data)
             S[i] = SIDES.index(ph.stance)
+            banks[S[i]].batch.load(i, ph.model, ph.data)
             landing[i] = ph.landing
             com[i] = ph.com()
             clearance[i] = ph.swing_clearance()
         if sw_ids:
-            qadr, dadr = self._qadr[S], self._dadr[S]
-        q_true = np.take_along_axis(self._qpos, qadr, 1)
-        dq_true = np.take_along_axis(self._qvel, dadr, 1)
+            pick = _Picker(S)
+        q_true, dq_true = self._joint_state(pick)
         if self._passive:
             q_meas = q_true.copy()
         else:
@@ -420,7 +414,7 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
             "q_ref": q_ref, "dq_ref": dq_ref, "torque_command": tau_cmd,
             "torque_delivered": tau_del, "saturated": saturated, "com": com,
             "cuff_force_n": self._force_n.copy(),
-            "stance": _objects([SIDES[s] for s in S.tolist()]),
+            "stance": _SIDE_NAMES[S],
             "stance_switched": switched, "landing": landing,
             "swing_clearance_m": clearance, "fell": self._fell.copy(),
             "diverged": ~ok, "fault": fault,
@@ -440,6 +434,12 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
                 self._put_row(info, info_i, i)
         self._autoreset = terminated | truncated
         return obs, reward, terminated, truncated, info
+
+    def _joint_state(self, pick: _Picker) -> tuple[np.ndarray, np.ndarray]:
+        """Joint positions and velocities (canonical order) of every copy, (n, 7) each."""
+        banks = self._banks
+        return (pick.of(banks, lambda bank, b: bank.qpos[:, bank.qadr]),
+                pick.of(banks, lambda bank, b: bank.qvel[:, bank.dadr]))
 
     # ------------------------------------------------------------------ info
     def _fault_info(self, tau_cmd: np.ndarray, tau_del: np.ndarray, q_meas: np.ndarray,
@@ -465,11 +465,11 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
 
     def _batched(self, values: dict[str, Any]) -> dict[str, Any]:
         """``values`` (each batched) with ``SyncVectorEnv``'s all-true ``_key`` masks."""
-        n = self.num_envs
+        masks = iter(np.ones((len(values), self.num_envs), dtype=bool))
         out: dict[str, Any] = {}
         for key, v in values.items():
             out[key] = self._batched(v) if isinstance(v, dict) else v
-            out[f"_{key}"] = np.ones(n, dtype=bool)
+            out[f"_{key}"] = next(masks)
         return out
 
     def _put_row(self, info: dict[str, Any], row: dict[str, Any], i: int) -> None:
@@ -481,9 +481,97 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
                 info[key][i] = v
 
     def close_extras(self, **kwargs: Any) -> None:
-        """Free the physics batch and the copies."""
-        self.physics.close()
+        """Free the physics batches and the copies."""
+        for bank in self._banks:
+            bank.batch.close()
         for env in self.envs:
             env.close()
 
 
+
+
+class _Picker:
+    """Row-wise choice between the two stance banks' values, for stances ``S``."""
+
+    def __init__(self, S: np.ndarray) -> None:
+        self.right = S == 0
+        n0 = int(self.right.sum())
+        self.used = (n0 > 0, n0 < S.shape[0])
+        self.only = 0 if not self.used[1] else 1 if not self.used[0] else -1
+
+    def __call__(self, a: Any, b: Any) -> Any:
+        """Rows of ``a`` where the stance is right, of ``b`` where it is left."""
+        if self.only == 0:
+            return a
+        if self.only == 1:
+            return b
+        m = self.right.reshape((-1,) + (1,) * (np.ndim(a) - 1))
+        return np.where(m, a, b)
+
+    def of(self, banks: tuple[_Bank, _Bank], fn: Any, pair: bool = False) -> Any:
+        """``fn(bank, index)`` of the banks in use, chosen row by row (members of a
+        pair each)."""
+        v = [fn(bank, b) if self.used[b] else None for b, bank in enumerate(banks)]
+        if not pair:
+            return self(v[0], v[1])
+        if self.only >= 0:
+            return v[self.only]
+        a, b = v
+        assert a is not None and b is not None
+        return self(a[0], b[0]), self(a[1], b[1])
+
+
+class _Bank:
+    """The plants of every copy in one stance: a :class:`PhysicsBatch` and its readers.
+
+    Row ``i`` is copy ``i``; it is live while that copy stands on this bank's foot.
+    """
+
+    def __init__(self, models: list[Any], shared: bool, physics: Any, side: str) -> None:
+        self.batch = PhysicsBatch(models, shared)
+        st, off = self.batch.state, self.batch.offset
+        self.qpos, self.qvel = st[:, off["qpos"]], st[:, off["qvel"]]
+        self.ctrl, self.qfrc = st[:, off["ctrl"]], st[:, off["qfrc_applied"]]
+        chain, bound = physics.chains[side], physics._bound[side]
+        self.qadr, self.dadr = chain.qadr, chain.dadr
+        self.root = chain.root_body
+        self.root_cop = int(chain.model.body_rootid[chain.root_body])
+        self.heel, self.toe = bound.stance_heel, bound.stance_toe
+        self.sw_heel, self.sw_toe = bound.swing_heel, bound.swing_toe
+        self.feet = bound.feet
+        warn = mujoco.mjtWarning
+        self._bad = [int(x) for x in (warn.mjWARN_BADQACC, warn.mjWARN_BADQVEL,
+                                      warn.mjWARN_BADQPOS)]
+
+    def healthy(self) -> np.ndarray:
+        """Rows with no bad-state warning and bounded velocities (the single env's test)."""
+        w = self.batch.warnings
+        i, j, k = self._bad
+        v = self.qvel
+        return ((w[:, i] == 0) & (w[:, j] == 0) & (w[:, k] == 0)
+                & ((v > -1e3) & (v < 1e3)).all(axis=1))
+
+    def zmp(self, mass: np.ndarray, inertia_y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Multi-body ZMP and CoP x (m) of every row, as :class:`ZmpReader` gives them."""
+        out = self.batch.out
+        sc = out["subtree_com"]
+        return zmp_many(out["xipos"][:, 1:], out["cvel"][:, 1:], out["cacc"][:, 1:],
+                        sc[:, self.root], mass, inertia_y, out["cfrc_int"][:, self.root],
+                        sc[:, self.root_cop])
+
+    def support(self, double: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Support interval (m) of every row: stance foot, or both feet where ``double``."""
+        xp = self.batch.out["site_xpos"]
+        feet = xp[:, self.feet, 0]
+        lo = np.where(double, np.minimum.reduce(feet, axis=1), xp[:, self.heel, 0])
+        hi = np.where(double, np.maximum.reduce(feet, axis=1), xp[:, self.toe, 0])
+        return lo, hi
+
+    def com(self) -> np.ndarray:
+        """Whole-body CoM (x, z) in m of every row, shape (n, 2)."""
+        return self.batch.out["subtree_com"][:, self.root, ::2].copy()
+
+    def clearance(self) -> np.ndarray:
+        """Swing-foot clearance (m) of every row."""
+        xp = self.batch.out["site_xpos"]
+        return np.minimum(xp[:, self.sw_heel, 2], xp[:, self.sw_toe, 2])
