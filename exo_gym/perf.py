@@ -9,6 +9,7 @@ Measured:
 
 1. raw physics: ``mj_step`` calls per second on the env's plant model;
 2. ``env.step`` per second (zero torque): nominal scenario, and the ``paper`` scenario;
+   the same per copy of the vector env (``gym.make_vec``, ``--vec-envs`` copies);
 3. closed loop (``policy.predict`` + ``env.step``) per second for ctc, smc, pftc, aftc,
    and the cost of one ``nominal.dynamics`` call;
 4. a sweep's episodes per second with 1 worker (in-process) and with 2 workers, the
@@ -47,6 +48,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--episodes", type=int, default=4, help="episodes per sweep measurement")
     parser.add_argument("--episode-s", type=float, default=2.0,
                         help="episode length (s) in the sweep measurement")
+    parser.add_argument("--vec-envs", type=int, default=256,
+                        help="copies in the vector-env measurement (default 256)")
     parser.add_argument("--no-quick", action="store_true",
                         help="skip timing the quick leaderboard (make run's command)")
 
@@ -90,7 +93,8 @@ def _median_rate(fn: Callable[[], int], repeats: int) -> float:
 
 
 def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
-            episode_s: float = 2.0, progress: bool = True) -> dict[str, Any]:
+            episode_s: float = 2.0, progress: bool = True,
+            vec_envs: int = 256) -> dict[str, Any]:
     """Run every measurement.
 
     Parameters
@@ -105,14 +109,17 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
         Episode length (s) for the sweep measurement, > 0.
     progress : bool
         Show a progress bar.
+    vec_envs : int
+        Copies of the vector env, >= 1; each copy steps ``steps`` times per run.
 
     Returns
     -------
     dict
         Rates (per second) and ratios, plus machine and version information.
     """
-    if repeats < 1 or steps < 10 or episodes < 2 or episode_s <= 0:
-        raise ValueError("repeats >= 1, steps >= 10, episodes >= 2 and episode_s > 0 required")
+    if repeats < 1 or steps < 10 or episodes < 2 or episode_s <= 0 or vec_envs < 1:
+        raise ValueError("repeats >= 1, steps >= 10, episodes >= 2, episode_s > 0 and "
+                         "vec_envs >= 1 required")
     import gymnasium as gym
     import mujoco
     from tqdm import tqdm
@@ -122,8 +129,8 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
     from exo_gym.benchmark.spec import PolicySpec
     from exo_gym.benchmark.sweep import local_pool, run_sweep
 
-    jobs = ["raw", "env_nominal", "env_paper", "dynamics", "ctc", "smc", "pftc", "aftc",
-            "sweep1", "sweep2"]
+    jobs = ["raw", "env_nominal", "env_paper", "vec_nominal", "vec_paper", "dynamics", "ctc",
+            "smc", "pftc", "aftc", "sweep1", "sweep2"]
     bar = tqdm(total=len(jobs), desc="perf", disable=not progress)
     res: dict[str, Any] = {}
 
@@ -143,9 +150,12 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
     raw_runs: list[float] = []
     paired_ratio: dict[str, float] = {}
 
-    def paired(fn: Callable[[], int], key: str) -> float:
+    def paired(fn: Callable[[], int], key: str,
+               prepare: Callable[[], Any] | None = None) -> float:
         rates, ratios = [], []
         for _ in range(repeats):
+            if prepare is not None:
+                prepare()
             r_raw = _median_rate(raw, 1)
             r = _median_rate(fn, 1)
             raw_runs.append(r_raw)
@@ -174,6 +184,24 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
     # The same through gym.make's wrappers (order enforcing, passive env checker).
     wrapped = gym.make("ExoFault-v0", scenario="nominal", terminate_on_fall=False)
     res["env_nominal_wrapped_per_s"] = paired(env_loop(wrapped), "env_nominal_wrapped")
+
+    # The vector env: each copy steps as often as the single env above; the reset of
+    # all copies happens before the clock (for one env it is one call in 2000 steps).
+    for key, scen in (("vec_nominal", "nominal"), ("vec_paper", "paper")):
+        venv = gym.make_vec("ExoFault-v0", num_envs=vec_envs, scenario=scen,
+                            terminate_on_fall=False)
+        zeros = np.zeros((vec_envs, 7))
+
+        def vec_run(v: Any = venv, z: np.ndarray = zeros) -> int:
+            for _ in range(steps):
+                v.step(z)
+            return steps * vec_envs
+
+        res[f"{key}_per_s"] = paired(vec_run, key,
+                                     prepare=functools.partial(venv.reset, seed=0))
+        venv.close()
+        bar.update()
+    res["vec_envs"] = vec_envs
 
     q0, dq0, _ = env.reference.evaluate(0.3)
 
@@ -286,6 +314,10 @@ def to_markdown(res: dict[str, Any], command: str) -> str:
         row("env.step, nominal, through gym.make's wrappers", res["env_nominal_wrapped_per_s"],
             r["env_nominal_wrapped"], None),
         row("env.step, paper scenario", res["env_paper_per_s"], r["env_paper"], None),
+        row(f"vector env ({res['vec_envs']} copies), nominal, zero torque, per copy",
+            res["vec_nominal_per_s"], r["vec_nominal"], TARGETS["env_nominal"]),
+        row(f"vector env ({res['vec_envs']} copies), paper scenario, per copy",
+            res["vec_paper_per_s"], r["vec_paper"], None),
     ]
     for n in ("ctc", "smc", "pftc", "aftc"):
         tgt = TARGETS["closed_aftc"] if n == "aftc" else None
@@ -314,26 +346,30 @@ def to_markdown(res: dict[str, Any], command: str) -> str:
           if "quick_s" in res else []),
         "## What limits the missed targets",
         "",
-        f"* env.step costs {1e6 / res['env_nominal_per_s']:.0f} us against "
-        f"{1e6 / raw_ctrl:.0f} us of physics. A py-spy profile of it (nominal, zero "
-        "torque) puts about a fifth in `mj_step` and `mj_rnePostConstraint` (needed for "
-        "`cacc`/`cfrc_int`: no cheaper call gives them) and the rest in Python, in parts "
-        "of 5-13 % each: the step body itself (action check, clipping, fault-engine "
-        "calls), the `info` dict of ground truth the contract asks for (fresh arrays "
-        "every step, the fault engine's part included), the observation with the "
-        "reference (one product of the powers of u with a (6, 21) coefficient block), "
-        "the multi-body ZMP (one pass of scalar arithmetic over the eight bodies), the "
-        "cuff forces (scalar trigonometry of both legs, wearer and exoskeleton), the "
-        "reward terms and the support interval. Each part is now a handful of calls "
-        "costing 0.1-1 us each; what is left is Python's per-call cost, with nothing "
-        "large to remove. Reaching 70 % would leave about 4 us for all of it: that "
-        "needs the step loop in compiled code or batched envs, not more trimming. "
-        "The cost of gym.make's wrappers (order enforcing, passive env checker) is the "
-        "difference of the first two rows; measured interleaved on a quiet machine it "
-        "is 1-2 us per step, so a gap larger than that is load from elsewhere.",
-        "* Closed loop adds each controller's own step (one `nominal.dynamics` call plus "
-        "its law; the AFTC also runs the observer and FDI): the controller, not the env, "
-        "is most of the AFTC loop's time.",
+        f"* A single env.step costs {1e6 / res['env_nominal_per_s']:.0f} us against "
+        f"{1e6 / raw_ctrl:.0f} us of physics: what is not `mj_step` is Python's per-call "
+        "cost, spread over a dozen parts of 0.1-1 us each (action check and clipping, "
+        "fault-engine calls, the `info` of ground truth the contract asks for, the "
+        "observation with the reference, the multi-body ZMP, the cuff forces, rewards, "
+        "support), with nothing large left to remove. 70 % would leave about 4 us for "
+        "all of it. The vector env (`gym.make_vec`) pays that cost once per step for all "
+        f"its copies: per copy a step costs {1e6 / res['vec_nominal_per_s']:.1f} us "
+        f"({res['vec_envs']} copies), the plants stepped in one call to MuJoCo's batch "
+        "API and the rest computed with numpy over the copies, with the same numbers "
+        "bit for bit as that many single envs (tested). Its ratio rises with the number "
+        "of copies (fixed numpy call costs shared by more copies) and falls in the "
+        "paper scenario, whose faults, noise and disturbance still run one fault engine "
+        "per copy. The cost of gym.make's wrappers (order enforcing, passive env "
+        "checker) is the difference of the first two rows; measured interleaved on a "
+        "quiet machine it is 1-2 us per step, so a gap larger than that is load from "
+        "elsewhere.",
+        f"* The closed loop runs one controller object per env and step: the AFTC's own "
+        f"step (one `nominal.dynamics` call, its law, the observer, FDI and friction "
+        f"fit) costs {1e6 / res['closed_aftc_per_s'] - 1e6 / res['env_nominal_per_s']:.0f}"
+        " us of Python, several times the env's, and a vector env does not reduce it, "
+        "its policies being per copy. 35 % needs the controllers batched over copies "
+        "like the env (state arrays of shape (n, 7), the nominal model through the "
+        "batch API).",
         "* A sweep's episodes are independent processes' work: in steady state the "
         "2-worker rate is bounded by the CPU time the two cores give the workers. The "
         "machine is a 2-vCPU VM shared with other jobs: whatever else runs takes its "
@@ -352,7 +388,8 @@ def run(args: argparse.Namespace) -> int:
     """Entry point of ``exo-gym perf``."""
     import sys
 
-    res = measure(args.repeats, args.steps, args.episodes, args.episode_s)
+    res = measure(args.repeats, args.steps, args.episodes, args.episode_s,
+                  vec_envs=args.vec_envs)
     if not args.no_quick:
         res["quick_s"], res["quick_policies"] = time_quick_leaderboard()
     out = Path(args.out)
