@@ -203,10 +203,14 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
                 raise ValueError(f"seed must be an int or a list of {n} seeds, got {seed!r}")
         mask = np.ones(n, dtype=bool)
         if options is not None and "reset_mask" in options:
-            mask = np.asarray(options["reset_mask"])
-            if mask.shape != (n,) or mask.dtype != np.bool_ or not mask.any():
-                raise ValueError(f"options['reset_mask'] must be a bool array of shape ({n},) "
-                                 "with at least one True")
+            mask = options["reset_mask"]
+            # The errors of SyncVectorEnv for the same mistakes.
+            if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_:
+                raise TypeError(f"options['reset_mask'] must be a numpy array of dtype bool, "
+                                f"got {type(mask).__name__}")
+            if mask.shape != (n,) or not mask.any():
+                raise ValueError(f"options['reset_mask'] must have shape ({n},) and at least "
+                                 f"one True, got {mask}")
         infos: dict[str, Any] = {}
         for i in np.flatnonzero(mask):
             _, info = self.envs[i].reset(seed=seeds[i])

@@ -217,11 +217,14 @@ def zmp_many(xipos: np.ndarray, cvel: np.ndarray, cacc: np.ndarray, com: np.ndar
     vx, vz = v3 + w * rz, v5 - w * rx
     ax = a3 + dw * rz + w * vz
     az = a5 - dw * rx - w * vx
-    # A reduction over the leading axis of a C-ordered (b, n) array adds the bodies one
-    # after the other, as the scalar loop does (along a contiguous axis numpy would sum
-    # pairwise instead).
-    num = np.ascontiguousarray((mass * (az * px - ax * pz) - inertia_y * dw).T).sum(axis=0)
-    den = np.ascontiguousarray((mass * az).T).sum(axis=0)
+    # The bodies added one after the other, as the scalar loop does (numpy's sum may
+    # add them pairwise, depending on the shape).
+    terms = mass * (az * px - ax * pz) - inertia_y * dw
+    weights = mass * az
+    num, den = terms[:, 0].copy(), weights[:, 0].copy()
+    for j in range(1, terms.shape[1]):
+        num += terms[:, j]
+        den += weights[:, j]
     ok = den > 1e-9
     zmp = np.full(num.shape, np.nan)
     np.divide(num, den, out=zmp, where=ok)

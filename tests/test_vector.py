@@ -1,0 +1,632 @@
+"""ExoFaultVectorEnv: bit for bit n copies of ExoFault-v0 in a SyncVectorEnv, and its parts."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+from gymnasium.vector import SyncVectorEnv
+from gymnasium.vector.utils import batch_space
+
+import exo_gym  # noqa: F401
+from exo_gym.env.batch import OUTPUTS, PhysicsBatch
+from exo_gym.env.exo_env import OBSERVATION_STRUCTURE as S
+from exo_gym.env.exo_env import ExoFaultEnv
+from exo_gym.env.interaction import CuffModel
+from exo_gym.env.rewards import RewardTerms
+from exo_gym.env.vector import ExoFaultVectorEnv, make_exo_vector_env
+from exo_gym.env.zmp import ZmpReader, zmp_many
+from exo_gym.faults import Scenario, list_scenarios, load_scenario
+
+KP = np.array([300.0, 400.0, 300.0, 150.0, 300.0, 150.0, 300.0])
+KD = KP / 20
+
+
+# ---------------------------------------------------------------------- equality
+def _same_float(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Element-wise: the same bits (sign of zero included), any NaN equal to any NaN."""
+    return ((a == b) & (np.signbit(a) == np.signbit(b))) | (np.isnan(a) & np.isnan(b))
+
+
+def _same_object(x: Any, y: Any) -> bool:
+    """One element of an object array: same type, same value (tuples, lists recursively)."""
+    if type(x) is not type(y):
+        return False
+    if isinstance(x, tuple | list):
+        return len(x) == len(y) and all(_same_object(u, v) for u, v in zip(x, y, strict=True))
+    if isinstance(x, float | np.floating):
+        return bool(_same_float(np.float64(x), np.float64(y)))
+    if isinstance(x, np.ndarray):
+        try:
+            assert_same(x, y)
+        except AssertionError:
+            return False
+        return True
+    return bool(x == y)
+
+
+def assert_same(a: Any, b: Any, path: str = "") -> None:
+    """``a`` equals ``b`` bit for bit: same keys, dtypes, shapes; object arrays by element."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict), (path, type(b))
+        assert set(a) == set(b), (path, sorted(set(a) ^ set(b)))
+        for k in a:
+            assert_same(a[k], b[k], f"{path}/{k}")
+        return
+    if isinstance(a, tuple | list) and not isinstance(b, np.ndarray):
+        assert _same_object(a, b), (path, a, b)
+        return
+    a, b = np.asarray(a), np.asarray(b)
+    assert a.dtype == b.dtype, (path, a.dtype, b.dtype)
+    assert a.shape == b.shape, (path, a.shape, b.shape)
+    if a.dtype == object:
+        bad = [i for i, (x, y) in enumerate(zip(a.ravel(), b.ravel(), strict=True))
+               if not _same_object(x, y)]
+        assert not bad, (path, bad[:3], [(a.ravel()[i], b.ravel()[i]) for i in bad[:3]])
+        return
+    ok = _same_float(a, b) if a.dtype.kind in "fc" else a == b
+    assert np.all(ok), (path, np.argwhere(~ok)[:3].tolist(), a[~ok][:3].tolist(),
+                        b[~ok][:3].tolist())
+
+
+def _row(x: Any, i: int) -> Any:
+    """Row ``i`` of a batched ``info`` (``_key`` masks dropped)."""
+    if isinstance(x, dict):
+        return {k: _row(v, i) for k, v in x.items() if not k.startswith("_")}
+    return x[i]
+
+
+def assert_row_is_single(batched: dict[str, Any], i: int, single: dict[str, Any]) -> None:
+    """Row ``i`` of a batched ``info`` is the single env's ``info``, value for value."""
+    row = _row(batched, i)
+    assert set(row) == set(single), sorted(set(row) ^ set(single))
+    for k, v in single.items():
+        if isinstance(v, dict):
+            assert_row_is_single(batched[k], i, v)
+        elif isinstance(v, tuple | list | str):
+            assert _same_object(row[k], v), (k, row[k], v)
+        else:
+            v = np.asarray(v)
+            assert_same(np.asarray(row[k]), v, k)
+        assert batched[f"_{k}"][i], k
+
+
+# ---------------------------------------------------------------------- runs
+def pd_action(obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """PD on the observed tracking error plus Gaussian torque noise (N m), one row per copy."""
+    e = obs[:, S["q_ref"]] - obs[:, S["q"]]
+    de = obs[:, S["dq_ref"]] - obs[:, S["dq"]]
+    return KP * e + KD * de + rng.normal(0.0, 2.0, (obs.shape[0], 7))
+
+
+_NOMINAL: list[Any] = []
+
+
+def ctc_action(obs: np.ndarray, rng: np.random.Generator, wn: float = 30.0) -> np.ndarray:
+    """Computed-torque PD (nominal model) plus torque noise: walks on past 2 s, where the
+    plain PD falls."""
+    if not _NOMINAL:
+        _NOMINAL.append(ExoFaultEnv().nominal)
+    out = np.empty((obs.shape[0], 7))
+    for i, o in enumerate(obs):
+        q, dq = o[S["q"]], o[S["dq"]]
+        e, de = q - o[S["q_ref"]], dq - o[S["dq_ref"]]
+        M, h = _NOMINAL[0].dynamics(q, dq, "right" if o[S["stance"]][0] > 0.5 else "left")
+        out[i] = M @ (o[S["ddq_ref"]] - 2 * wn * de - wn**2 * e) + h
+    return out + rng.normal(0.0, 2.0, out.shape)
+
+
+Shaper = Callable[[int, np.ndarray, np.ndarray], np.ndarray]
+
+
+def compare_with_sync(n: int, steps: int, seed: int = 5, shape: Shaper | None = None,
+                      policy: Callable[..., np.ndarray] = pd_action,
+                      **kwargs: Any) -> dict[str, Any]:
+    """Step ExoFaultVectorEnv and SyncVectorEnv of ExoFaultEnv side by side, all equal.
+
+    ``shape(step, actions, resetting)`` may rewrite the policy's actions. Returns what the
+    run covered: per step the resetting mask, stances, flags, fault activity.
+    """
+    vec = ExoFaultVectorEnv(n, **kwargs)
+    ref = SyncVectorEnv([lambda: ExoFaultEnv(**kwargs) for _ in range(n)])
+    obs, info = vec.reset(seed=seed)
+    obs_r, info_r = ref.reset(seed=seed)
+    assert_same(obs, obs_r, "reset/obs")
+    assert_same(info, info_r, "reset/info")
+    rng = np.random.default_rng(0)
+    resetting = np.zeros(n, dtype=bool)
+    log: dict[str, list] = {"resetting": [], "stance": [], "term": [], "trunc": [],
+                            "fault": [], "switched": []}
+    for step in range(steps):
+        a = policy(obs, rng)
+        if shape is not None:
+            a = shape(step, a, resetting)
+        out, out_r = vec.step(a), ref.step(a.copy())
+        for x, y, name in zip(out, out_r, ("obs", "reward", "term", "trunc", "info"),
+                              strict=True):
+            assert_same(x, y, f"step {step}/{name}")
+        obs, _, term, trunc, info = out
+        log["resetting"].append(resetting.copy())
+        log["stance"].append(info["stance"].copy())
+        log["term"].append(term.copy())
+        log["trunc"].append(trunc.copy())
+        log["fault"].append(info["fault"]["active"].any(axis=1))
+        log["switched"].append(info["stance_switched"].copy())
+        resetting = term | trunc
+    vec.close()
+    return {k: np.array(v) for k, v in log.items()}
+
+
+# ---------------------------------------------------------------------- 1. equality
+def _wearer_variability() -> Scenario:
+    """A wearer whose intent is not the reference (stride and amplitude vary), with
+    encoder and torque noise: the per-copy intent path of the cuff forces."""
+    return Scenario.from_dict({
+        "name": "wearer_variability", "duration": 10.0, "faults": [],
+        "noise": {"torque": 0.1, "encoder_std": 0.001},
+        "uncertainty": {"mass": 0.0, "inertia": 0.0, "com": 0.0, "friction": 0.0},
+        "human": {"stride_time_cv": 0.05, "amplitude_cv": 0.05}})
+
+
+@pytest.mark.parametrize(("kwargs", "steps"), [
+    ({"scenario": "nominal", "duration": 0.35}, 800),
+    ({"scenario": "tune_uncertainty", "duration": 0.3}, 700),
+    ({"scenario": "disturbance_band", "duration": 0.3}, 700),
+    ({"scenario": "wearer_variability", "duration": 0.3}, 700),
+    ({"scenario": "nominal", "duration": 0.3, "control_hz": 500.0, "interaction": False,
+      "friction": False, "reset_noise_scale": 0.02, "torque_limits": (60.0,) * 7}, 400),
+], ids=["nominal", "tune_uncertainty", "disturbance_band", "wearer_variability", "options"])
+def test_vector_equals_sync_vector_env_with_autoreset(kwargs: dict, steps: int) -> None:
+    """Three copies give SyncVectorEnv's obs, rewards, flags and info bit for bit across
+    several next-step autoresets (per-reset plants, disturbance torques, the wearer's own
+    intent, other rates and options included)."""
+    if kwargs["scenario"] == "wearer_variability":
+        kwargs = {**kwargs, "scenario": _wearer_variability()}
+    log = compare_with_sync(3, steps, **kwargs)
+    # Every copy's episode ended at least twice, each followed by a reset step.
+    assert ((log["term"] | log["trunc"]).sum(axis=0) >= 2).all()
+    assert log["resetting"].any(axis=1).sum() >= 2
+
+
+def test_vector_equals_sync_vector_env_past_fault_onset() -> None:
+    """tune_paper (state-dependent actuator faults at 2.5 s, torque noise, perturbed
+    plants): equal bit for bit through stance switches, 100 steps of active faults, the
+    autoreset that clears them and 100 steps of the next episode."""
+    log = compare_with_sync(3, 2700, policy=ctc_action, scenario="tune_paper", duration=2.6)
+    assert not log["term"].any() and log["trunc"][2599].all()
+    assert not log["fault"][:2500].any()
+    assert log["fault"][2500:2600].all() and not log["fault"][2600:].any()
+    assert log["switched"].sum() >= 3 * 4
+    assert {"left", "right"} <= set(np.concatenate(log["stance"]).tolist())
+
+
+_SLOW_OPTIONS = [{"interaction": False}, {"friction": False}, {"terminate_on_fall": False},
+                 {"reset_noise_scale": 0.02}, {"physics_hz": 5000.0}, {"stride_time": 1.4},
+                 {"fall_tolerance_s": 0.0}, {"cuff_stiffness_n_m": 9000.0}]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list_scenarios())
+def test_every_scenario_equals_sync_past_its_faults(name: str) -> None:
+    """Every shipped scenario: bit equal to SyncVectorEnv 200 steps past its last fault
+    onset and 100 steps into the next episode."""
+    onset = max([f.schedule.onset for f in load_scenario(name).faults], default=0.0)
+    duration = onset + 0.2 if onset > 0 else 0.7
+    log = compare_with_sync(3, round(duration * 1000) + 100, policy=ctc_action,
+                            scenario=name, duration=duration)
+    assert (log["term"] | log["trunc"]).any(axis=0).all()
+    if onset > 0:
+        assert log["fault"].any()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("options", _SLOW_OPTIONS, ids=lambda o: next(iter(o)))
+def test_options_equal_sync(options: dict) -> None:
+    """Environment options one at a time: bit equal to SyncVectorEnv over a stance switch
+    and an autoreset."""
+    log = compare_with_sync(3, 800, scenario="nominal", duration=0.7, **options)
+    assert log["switched"].any() and log["resetting"].any()
+
+
+# ---------------------------------------------------------------------- 2. desync
+def test_desynchronised_autoreset_and_mixed_stances_equal_sync() -> None:
+    """Copy 1 unpowered falls and restarts early: copies reset at different steps (NaN
+    actions of resetting copies ignored) and stand on different feet, still bit equal."""
+    fell = [False]
+
+    def shape(step: int, a: np.ndarray, resetting: np.ndarray) -> np.ndarray:
+        if resetting[1]:
+            fell[0] = True
+        if not fell[0]:
+            a[1] = 0.0
+        a[resetting] = np.nan  # the action of a copy being reset is ignored
+        return a
+
+    log = compare_with_sync(3, 700, shape=shape, scenario="nominal", duration=0.6)
+    term, trunc, res = log["term"], log["trunc"], log["resetting"]
+    assert fell[0] and term[:, 1].any() and not term[:, [0, 2]].any()
+    first_end = int(np.flatnonzero(term[:, 1])[0])
+    assert first_end < 590 and not trunc[first_end].any()
+    # Some copies reset while the others step, both ways round.
+    mixed = res.any(axis=1) & ~res.all(axis=1)
+    assert res[mixed][:, 1].any() and res[mixed][:, 0].any()
+    # Both stance banks in use at the same step.
+    both = [{"left", "right"} <= set(s.tolist()) for s in log["stance"]]
+    assert sum(both) > 10
+
+
+# ---------------------------------------------------------------------- 3. seeds
+def test_reset_seed_s_seeds_copy_i_with_s_plus_i_and_lists_of_seeds() -> None:
+    """reset(seed=s) makes copy i the single env reset with seed s + i; a list of seeds
+    gives each copy its own (the plants of tune_uncertainty differ per seed)."""
+    kw = {"scenario": "tune_uncertainty", "duration": 1.0}
+    vec = ExoFaultVectorEnv(3, **kw)
+    singles = [ExoFaultEnv(**kw) for _ in range(3)]
+    rng = np.random.default_rng(1)
+    for seed, per_copy in ((10, [10, 11, 12]), ([7, 3, 11], [7, 3, 11])):
+        obs, info = vec.reset(seed=seed)
+        for i, env in enumerate(singles):
+            obs_i, info_i = env.reset(seed=per_copy[i])
+            assert_same(obs[i], obs_i)
+            assert_row_is_single(info, i, info_i)
+        for _ in range(40):
+            a = pd_action(obs, rng)
+            obs, rew, term, trunc, info = vec.step(a)
+            for i, env in enumerate(singles):
+                o, r, te, tr, inf = env.step(a[i])
+                assert_same(obs[i], o)
+                assert_same(rew[i], np.float64(r))
+                assert term[i] == te and trunc[i] == tr
+                assert_row_is_single(info, i, inf)
+    # Different seeds, different plants: the copies are not all the same.
+    assert not np.array_equal(obs[0], obs[1])
+
+
+def test_reset_mask_resets_only_the_masked_copies() -> None:
+    """options={"reset_mask": m} resets the masked copies alone, as SyncVectorEnv does: the
+    others keep their state, and a masked copy due for autoreset is not reset again."""
+    kw = {"scenario": "disturbance_band", "duration": 0.06}
+    vec = ExoFaultVectorEnv(3, **kw)
+    ref = SyncVectorEnv([lambda: ExoFaultEnv(**kw) for _ in range(3)])
+    obs, _ = vec.reset(seed=2)
+    ref.reset(seed=2)
+    rng = np.random.default_rng(2)
+    mask = np.array([False, True, False])
+    for phase in range(2):
+        for k in range(60):
+            a = pd_action(obs, rng)
+            out, out_r = vec.step(a), ref.step(a)
+            for x, y in zip(out, out_r, strict=True):
+                assert_same(x, y)
+            obs, info = out[0], out[4]
+            if phase == 1 and k == 0:
+                # Copies 0 and 2 autoreset; copy 1, reset by the mask, stepped.
+                assert info["time"].tolist() == [0.0, vec.dt, 0.0]
+        if phase == 0:
+            assert out[3].all()  # every episode just ended: autoreset due next step
+            before = obs.copy()
+            obs, info = vec.reset(seed=40, options={"reset_mask": mask.copy()})
+            obs_r, info_r = ref.reset(seed=40, options={"reset_mask": mask.copy()})
+            assert_same(obs, obs_r)
+            assert_same(info, info_r)
+            assert np.array_equal(info["_time"], mask) and info["time"][1] == 0.0
+            assert_same(obs[~mask], before[~mask])
+            assert_same(obs[1], ExoFaultEnv(**kw).reset(seed=41)[0])
+    assert out[3].tolist() == [False, True, False]
+    with pytest.raises(ValueError, match="reset_mask"):
+        vec.reset(options={"reset_mask": np.zeros(3, dtype=bool)})
+    with pytest.raises(TypeError, match="reset_mask"):
+        vec.reset(options={"reset_mask": np.ones(3, dtype=int)})
+
+
+# ---------------------------------------------------------------------- 4. num_envs
+@pytest.mark.parametrize("small", [1, 2])
+def test_copies_are_independent_of_num_envs(small: int) -> None:
+    """The first copies run the same bits in a vector env of ``small`` copies and beside
+    further copies that fall, reset and switch stance at other times (of 4)."""
+    kw = {"scenario": "tune_loe", "duration": 0.7}
+    few, four = ExoFaultVectorEnv(small, **kw), ExoFaultVectorEnv(4, **kw)
+    obs1, info1 = few.reset(seed=9)
+    obs4, info4 = four.reset(seed=9)
+    rows = slice(0, small)
+    assert_same(obs1, obs4[rows])
+    for i in range(small):
+        assert_same(_row(info1, i), _row(info4, i))
+    rng = np.random.default_rng(3)
+    others_reset = False
+    for _ in range(800):
+        a = pd_action(obs4, rng)
+        a[2] = 0.0  # copy 2, unpowered, falls and restarts
+        out1, out4 = few.step(a[rows]), four.step(a)
+        for x, y in zip(out1[:4], out4[:4], strict=True):
+            assert_same(x, y[rows])
+        for i in range(small):
+            assert_same(_row(out1[4], i), _row(out4[4], i))
+        obs4 = out4[0]
+        others_reset |= bool(out4[2][2])
+    assert others_reset
+
+
+def test_one_copy_equals_sync_vector_env_of_one() -> None:
+    """num_envs=1 is SyncVectorEnv of one ExoFaultEnv bit for bit (autoreset included)."""
+    log = compare_with_sync(1, 120, scenario="nominal", duration=0.05)
+    assert log["trunc"].sum() == 2
+
+
+# ---------------------------------------------------------------------- 5. errors
+@pytest.mark.parametrize("num_envs", [0, -1, 2.5, True, 65537])
+def test_bad_num_envs_is_named(num_envs: Any) -> None:
+    """num_envs that is not an integer in [1, 65536] raises ValueError naming it."""
+    with pytest.raises(ValueError, match="num_envs"):
+        ExoFaultVectorEnv(num_envs)
+    with pytest.raises(ValueError, match="num_envs"):
+        make_exo_vector_env(num_envs)
+
+
+def test_bad_actions_raise_and_leave_no_trace() -> None:
+    """A wrong shape raises; a NaN names the env and the joint; neither moves the state."""
+    vec, twin = ExoFaultVectorEnv(3), ExoFaultVectorEnv(3)
+    vec.reset(seed=0)
+    twin.reset(seed=0)
+    for shape in [(3, 6), (2, 7), (7,), (21,)]:
+        with pytest.raises(ValueError, match="shape"):
+            vec.step(np.zeros(shape))
+    a = np.zeros((3, 7))
+    a[1, 2] = np.nan
+    with pytest.raises(ValueError, match=r"env 1.*knee_r"):
+        vec.step(a)
+    a[1, 2] = np.inf
+    a[2, 5] = -np.inf
+    with pytest.raises(ValueError, match=r"env 1.*knee_r"):
+        vec.step(a)
+    good = np.full((3, 7), 5.0)
+    for x, y in zip(vec.step(good), twin.step(good), strict=True):
+        assert_same(x, y)
+
+
+def test_contact_ground_and_rendering_are_not_batched() -> None:
+    """ExoFaultVectorEnv refuses ground='contact' and render modes; the entry point gives
+    a SyncVectorEnv of single envs for them."""
+    with pytest.raises(ValueError, match="ground"):
+        ExoFaultVectorEnv(2, ground="contact")
+    with pytest.raises(ValueError, match="render_mode"):
+        ExoFaultVectorEnv(2, render_mode="rgb_array")
+    env = make_exo_vector_env(2, ground="contact", duration=0.01)
+    assert isinstance(env, SyncVectorEnv) and env.num_envs == 2
+    assert all(e.unwrapped.config.ground == "contact" for e in env.envs)
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (2, 38) and np.isfinite(obs).all()
+    env.close()
+    pinned = make_exo_vector_env(2, render_mode="rgb_array", duration=0.01)
+    assert isinstance(pinned, SyncVectorEnv)
+    pinned.close()
+
+
+# ---------------------------------------------------------------------- 6. registry
+def test_make_vec_gives_the_batched_env_with_batched_spaces() -> None:
+    """gym.make_vec('ExoFault-v0') is an ExoFaultVectorEnv whose spaces are the batched
+    spaces of gym.make('ExoFault-v0'); keyword arguments reach every copy."""
+    vec = gym.make_vec("ExoFault-v0", num_envs=2, scenario="tune_loe", duration=0.5)
+    assert isinstance(vec, ExoFaultVectorEnv) and vec.num_envs == 2
+    single = gym.make("ExoFault-v0")
+    assert vec.single_observation_space == single.observation_space
+    assert vec.single_action_space == single.action_space
+    assert vec.observation_space == batch_space(single.observation_space, 2)
+    assert vec.action_space == batch_space(single.action_space, 2)
+    assert vec.metadata["autoreset_mode"] == gym.vector.AutoresetMode.NEXT_STEP
+    assert all(e.scenario.name == "tune_loe" and e.n_steps == 500 for e in vec.envs)
+    obs, _ = vec.reset(seed=0)
+    assert obs in vec.observation_space
+    obs, rew, *_ = vec.step(vec.action_space.sample())
+    assert obs in vec.observation_space and rew.shape == (2,) and rew.dtype == np.float64
+    vec.close()
+
+
+# ---------------------------------------------------------------------- 7. units
+def _bits(x: Any) -> bytes:
+    return np.asarray(x, dtype=np.float64).tobytes()
+
+
+def _zmp_states() -> dict[str, list]:
+    """(chain, MjData) pairs of a walking env in each stance, and a right-stance state
+    the ground would have to pull (gravity and the reaction turned round), last."""
+    env = ExoFaultEnv(scenario="nominal", duration=2.0)
+    obs, _ = env.reset(seed=4)
+    rng = np.random.default_rng(4)
+    rows: dict[str, list] = {"right": [], "left": []}
+    for k in range(1300):
+        obs, *_ = env.step(pd_action(obs[None], rng)[0])
+        if k % 37 == 0:
+            ph = env.physics
+            d = mujoco.MjData(ph.model)
+            for f in ("xipos", "cvel", "cacc", "subtree_com", "cfrc_int"):
+                getattr(d, f)[:] = getattr(ph.data, f)
+            rows[ph.stance].append((ph.chain, d))
+    chain, d0 = rows["right"][0]
+    d = mujoco.MjData(chain.model)
+    for f in ("xipos", "cvel", "subtree_com"):
+        getattr(d, f)[:] = getattr(d0, f)
+    d.cacc[:] = -d0.cacc
+    d.cfrc_int[:] = -d0.cfrc_int
+    rows["right"].append((chain, d))
+    assert all(len(pairs) > 5 for pairs in rows.values())
+    return rows
+
+
+def _zmp_many_of(pairs: list) -> tuple[np.ndarray, np.ndarray]:
+    """zmp_many of the stacked states of ``pairs`` (one chain), read as _Bank.zmp does."""
+    chain = pairs[0][0]
+    b, root = chain.body_slice, chain.root_body
+    cop_root = chain.model.body_rootid[root]
+    st = {f: np.stack([getattr(d, f) for _, d in pairs])
+          for f in ("xipos", "cvel", "cacc", "subtree_com", "cfrc_int")}
+    n = len(pairs)
+    return zmp_many(st["xipos"][:, b], st["cvel"][:, b], st["cacc"][:, b],
+                    st["subtree_com"][:, root], np.tile(chain.body_mass, (n, 1)),
+                    np.tile(chain.body_inertia_y, (n, 1)), st["cfrc_int"][:, root],
+                    st["subtree_com"][:, cop_root])
+
+
+def test_zmp_many_equals_zmp_reader_in_both_stances() -> None:
+    """zmp_many gives ZmpReader's multibody() and cop() bits row by row, on states of a
+    walking env in each stance and on a state with no upward ground force (NaN)."""
+    for side, pairs in _zmp_states().items():
+        zmp, cop = _zmp_many_of(pairs)
+        want = [(ZmpReader(c, d).multibody(), ZmpReader(c, d).cop()) for c, d in pairs]
+        assert _bits(zmp) == _bits([w[0] for w in want]), side
+        assert _bits(cop) == _bits([w[1] for w in want]), side
+        if side == "right":
+            assert np.isfinite(zmp[:-1]).all() and np.isfinite(cop[:-1]).all()
+            assert np.isnan(zmp[-1]) and np.isnan(cop[-1])
+        else:
+            assert np.isfinite(zmp).all() and np.isfinite(cop).all()
+
+
+def test_zmp_many_of_one_row_equals_zmp_reader() -> None:
+    """zmp_many of a single state (n = 1, what a 1-copy vector env computes) gives
+    ZmpReader.multibody()'s bits."""
+    for pairs in _zmp_states().values():
+        for c, d in pairs[:-1]:
+            zmp, _ = _zmp_many_of([(c, d)])
+            assert _bits(zmp) == _bits(ZmpReader(c, d).multibody())
+
+
+def test_cuff_compute_many_equals_compute_row_by_row() -> None:
+    """CuffModel.compute_many gives compute's torques and force magnitudes bit for bit."""
+    cuffs = CuffModel(0.43, 0.41, 4000.0, 60.0)
+    rng = np.random.default_rng(6)
+    n = 25
+    q, q_h = rng.uniform(-1.2, 1.2, (n, 7)), rng.uniform(-1.2, 1.2, (n, 7))
+    dq, dq_h = rng.normal(0, 3, (n, 7)), rng.normal(0, 3, (n, 7))
+    q_h[0], dq_h[0] = q[0], dq[0]  # the wearer where the exoskeleton is: no force
+    tau, force = cuffs.compute_many(q, dq, q_h, dq_h)
+    assert tau.shape == (n, 7) and force.shape == (n, 4)
+    for i in range(n):
+        t = cuffs.compute(q[i], dq[i], q_h[i], dq_h[i]).copy()
+        assert _bits(tau[i]) == _bits(t), i
+        assert _bits(force[i]) == _bits(cuffs.force_n), i
+    assert not force[0].any() and (force[1:] > 0).all()
+    assert (tau[:, [0, 3, 6]] == 0).all()  # no cuff acts on the waist or the ankles
+
+
+def test_reward_compute_many_equals_compute_row_by_row() -> None:
+    """RewardTerms.compute_many gives compute's four terms bit for bit, clipped ones and a
+    -inf margin (a lift-off) included."""
+    lim = np.array([100.0, 120.0, 120.0, 80.0, 120.0, 120.0, 80.0])
+    terms = RewardTerms(1.5, 0.7, 0.3, 0.25, lim)
+    rng = np.random.default_rng(7)
+    n = 30
+    err = rng.normal(0, 0.05, (n, 7))
+    margin = rng.uniform(-0.12, 0.12, n)
+    margin[0], margin[1] = -np.inf, 0.2
+    torque = rng.uniform(-1, 1, (n, 7)) * lim
+    force = rng.uniform(0, 250, (n, 4))
+    many = terms.compute_many(err, margin, torque, force)
+    assert set(many) == set(RewardTerms.names)
+    for i in range(n):
+        one = terms.compute(err[i], float(margin[i]), torque[i], force[i])
+        for k in RewardTerms.names:
+            assert _bits(many[k][i]) == _bits(one[k]), (k, i)
+    assert many["zmp"][0] == -0.7 and many["zmp"][1] == 0.7
+    assert (many["interaction"] == -0.25).any() and (many["interaction"] > -0.25).any()
+
+
+def _state(model: mujoco.MjModel, data: mujoco.MjData) -> dict[str, np.ndarray]:
+    return {"qpos": data.qpos.copy(), "qvel": data.qvel.copy(),
+            **{f: getattr(data, f).copy() for f in OUTPUTS}}
+
+
+@pytest.mark.parametrize("shared", [False, True])
+def test_physics_batch_equals_a_loop_of_mj_step(shared: bool) -> None:
+    """PhysicsBatch steps give qpos, qvel and the bound outputs of mj_step bit for bit,
+    on per-copy models (perturbed plants) or one shared model with per-copy root
+    positions; a step of some ids leaves the others as they were."""
+    if shared:
+        envs = [ExoFaultEnv(scenario="nominal") for _ in range(3)]
+        for i, e in enumerate(envs):
+            e.reset(seed=i)
+            e.physics.chain.set_root_x(0.1 * i + 0.123456789)
+    else:
+        envs = [ExoFaultEnv(scenario="tune_uncertainty") for _ in range(3)]
+        for i, e in enumerate(envs):
+            e.reset(seed=i)
+        masses = [e.physics.model.body_mass.tobytes() for e in envs]
+        assert len(set(masses)) == 3
+    phs = [e.physics for e in envs]
+    batch = PhysicsBatch([p.model for p in phs], shared)
+    for i, p in enumerate(phs):
+        batch.load(i, p.model, p.data)
+    off = batch.offset
+    rng = np.random.default_rng(8)
+    for k in range(60):
+        ids = None if k % 3 else np.array([0, 2])
+        before = batch.state.copy()
+        tau = rng.uniform(-30, 30, (3, 7))
+        for i, p in enumerate(phs):
+            batch.state[i, off["ctrl"]] = tau[i]
+            p.data.ctrl[:] = tau[i]
+        failed = batch.step(2, ids)
+        assert not failed.any()
+        for i, p in enumerate(phs):
+            if ids is not None and i not in ids:
+                # Not stepped: its state is what it was but for the new ctrl.
+                now = batch.state[i].copy()
+                now[off["ctrl"]] = before[i, off["ctrl"]]
+                assert _bits(now) == _bits(before[i])
+                continue
+            mujoco.mj_step(p.model, p.data)
+            mujoco.mj_step(p.model, p.data)
+            want = _state(p.model, p.data)
+            assert _bits(batch.state[i, off["qpos"]]) == _bits(want["qpos"]), (k, i)
+            assert _bits(batch.state[i, off["qvel"]]) == _bits(want["qvel"]), (k, i)
+            for f in OUTPUTS:
+                assert _bits(batch.out[f][i]) == _bits(want[f]), (k, i, f)
+    # The copies moved, and apart from one another.
+    assert not np.array_equal(batch.state[0, off["qpos"]], batch.state[1, off["qpos"]])
+    batch.close()
+
+
+# ---------------------------------------------------------------------- 8. divergence
+@pytest.mark.parametrize("bad", [1e6, np.nan])
+def test_divergence_of_one_copy_ends_it_alone(bad: float) -> None:
+    """A copy whose state blows up reports diverged and terminated (no exception), as
+    the single env does, while the other copies step on, bit equal to SyncVectorEnv.
+
+    Within the torque limits MuJoCo does not diverge, so the state is written: a huge
+    (1e6 rad/s, past the 1e3 bound) or NaN velocity in copy 1's row of the right-stance
+    bank (``env._banks[0].qvel``), and the same in the single env's MjData.
+    """
+    kw = {"scenario": "nominal", "duration": 1.0}
+    vec = ExoFaultVectorEnv(3, **kw)
+    ref = SyncVectorEnv([lambda: ExoFaultEnv(**kw) for _ in range(3)])
+    obs, _ = vec.reset(seed=1)
+    ref.reset(seed=1)
+    rng = np.random.default_rng(9)
+    diverged_at = None
+    for step in range(60):
+        if step == 20:
+            assert vec.envs[1].physics.stance == "right"
+            vec._banks[0].qvel[1] = bad
+            ref.envs[1].unwrapped.physics.data.qvel[:] = bad
+        a = pd_action(obs, rng)
+        out, out_r = vec.step(a), ref.step(a)
+        for x, y, name in zip(out, out_r, ("obs", "reward", "term", "trunc", "info"),
+                              strict=True):
+            assert_same(x, y, f"step {step}/{name}")
+        obs, rew, term, trunc, info = out
+        assert np.isfinite(obs).all()
+        if step == 20:
+            diverged_at = step
+            assert info["diverged"].tolist() == [False, True, False]
+            assert term.tolist() == [False, True, False] and rew[1] == 0.0
+        elif step == 21:
+            # Copy 1 autoreset, the others stepped on.
+            assert info["time"][1] == 0.0 and (info["time"][[0, 2]] == 22 * vec.dt).all()
+            assert not info["diverged"].any()
+        else:
+            assert not info["diverged"].any() and not term.any()
+    assert diverged_at == 20
