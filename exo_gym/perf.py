@@ -211,6 +211,16 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
         return steps
 
     res["dynamics_us"] = 1e6 / _median_rate(dyn, repeats)
+    q_rows, dq_rows = np.tile(q0, (vec_envs, 1)), np.tile(dq0, (vec_envs, 1))
+    calls = max(1, steps // 10)
+
+    def dyn_many() -> int:
+        for _ in range(calls):
+            env.nominal.dynamics_many(q_rows, dq_rows, "right")
+        return calls * vec_envs
+
+    env.nominal.dynamics_many(q_rows, dq_rows, "right")  # builds its batch: not timed
+    res["dynamics_many_us"] = 1e6 / _median_rate(dyn_many, repeats)
     bar.update()
 
     for name in ("ctc", "smc", "pftc", "aftc"):
@@ -285,6 +295,9 @@ def to_markdown(res: dict[str, Any], command: str) -> str:
     """Render a measurement as the text of ``perf.md``."""
     r, mach = res["ratio"], res["machine"]
     raw_ctrl = res["raw_mj_step_per_s"] / res["n_substeps"]
+    # Per copy and step at the AFTC target, less the vector env and the batched model.
+    aftc_budget_us = (1e6 / (TARGETS["closed_aftc"] * raw_ctrl) - 1e6 / res["vec_nominal_per_s"]
+                      - res["dynamics_many_us"])
 
     def row(name: str, rate: float, ratio: float, target: float | None) -> str:
         t = f"{target:.0%}" if target is not None else ""
@@ -325,7 +338,9 @@ def to_markdown(res: dict[str, Any], command: str) -> str:
     lines += [
         "",
         f"One `nominal.dynamics` call: {res['dynamics_us']:.1f} us "
-        f"({r['dynamics_vs_mj_step']:.2f} raw `mj_step` calls).",
+        f"({r['dynamics_vs_mj_step']:.2f} raw `mj_step` calls); batched "
+        f"(`nominal.dynamics_many` of {res['vec_envs']} states, the same bits): "
+        f"{res['dynamics_many_us']:.1f} us per state.",
         "",
         f"Sweep (ctc, nominal, {res['sweep_episodes']} episodes of {res['sweep_episode_s']:g} s): "
         f"{res['sweep1_episodes_per_s']:.2f} episodes/s with 1 worker (in the driver "
@@ -368,8 +383,11 @@ def to_markdown(res: dict[str, Any], command: str) -> str:
         f"fit) costs {1e6 / res['closed_aftc_per_s'] - 1e6 / res['env_nominal_per_s']:.0f}"
         " us of Python, several times the env's, and a vector env does not reduce it, "
         "its policies being per copy. 35 % needs the controllers batched over copies "
-        "like the env (state arrays of shape (n, 7), the nominal model through the "
-        "batch API).",
+        "like the env: state arrays of shape (n, 7), per-copy masks for the "
+        "stance-switch, blanking and FDI logic, and the nominal model through "
+        f"`nominal.dynamics_many` ({res['dynamics_many_us']:.1f} us per state above), "
+        f"leaving the law, observer, FDI and friction fit about {aftc_budget_us:.0f} us "
+        "per copy and step.",
         "* A sweep's episodes are independent processes' work: in steady state the "
         "2-worker rate is bounded by the CPU time the two cores give the workers. The "
         "machine is a 2-vCPU VM shared with other jobs: whatever else runs takes its "

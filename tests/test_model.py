@@ -114,6 +114,37 @@ def test_nominal_rejects_bad_stance() -> None:
         NOMINAL.dynamics(np.zeros(7), np.zeros(7), "middle")
 
 
+@pytest.mark.parametrize("n", [1, 5, 64])
+def test_dynamics_many_is_dynamics_row_by_row(n: int) -> None:
+    """The batched M and h equal the single call's bits, rows of both stances mixed,
+    whatever the number of rows (the batch is rebuilt when it changes)."""
+    rng = np.random.default_rng(n)
+    states = [random_state(rng) for _ in range(n)]
+    q = np.array([s[0] for s in states])
+    dq = np.array([s[1] for s in states])
+    sides = ["right" if x < 0.5 else "left" for x in rng.random(n)]
+    M, h = NOMINAL.dynamics_many(q, dq, sides)
+    assert M.shape == (n, 7, 7) and h.shape == (n, 7)
+    for i in range(n):
+        M_i, h_i = NOMINAL.dynamics(q[i], dq[i], sides[i])
+        assert np.array_equal(M[i], M_i) and np.array_equal(h[i], h_i)
+    # One side for all rows; a repeated call (the batch reused) gives the same bits.
+    M_r, h_r = NOMINAL.dynamics_many(q, dq, "right")
+    M_r2, h_r2 = NOMINAL.dynamics_many(q, dq, "right")
+    assert np.array_equal(M_r, M_r2) and np.array_equal(h_r, h_r2)
+    assert np.array_equal(h_r[0], NOMINAL.dynamics(q[0], dq[0], "right")[1])
+
+
+def test_dynamics_many_rejects_bad_input() -> None:
+    z = np.zeros((3, 7))
+    with pytest.raises(ValueError, match="shape"):
+        NOMINAL.dynamics_many(np.zeros((3, 6)), np.zeros((3, 6)), "right")
+    with pytest.raises(ValueError, match="stance"):
+        NOMINAL.dynamics_many(z, z, ["right", "left"])
+    with pytest.raises(ValueError, match="stance"):
+        NOMINAL.dynamics_many(z, z, ["right", "middle", "left"])
+
+
 @pytest.mark.parametrize("side", ["right", "left"])
 def test_multibody_zmp_equals_cop_on_random_states(side: str) -> None:
     rng = np.random.default_rng(5)

@@ -28,7 +28,9 @@ import mujoco
 import numpy as np
 
 OUTPUTS: tuple[str, ...] = ("xipos", "cvel", "cacc", "subtree_com", "site_xpos", "cfrc_int")
-"""MjData fields copied out after every step, shape (nsim, n, k) each."""
+"""MjData fields copied out after every call by default, shape (nsim, n, k) each."""
+_ROW_WIDTH = {"xipos": 3, "subtree_com": 3, "site_xpos": 3, "cvel": 6, "cacc": 6,
+              "cfrc_int": 6}
 
 _INTEGRATION = int(mujoco.mjtState.mjSTATE_INTEGRATION)
 _VP, _CI = ctypes.c_void_p, ctypes.c_int
@@ -50,6 +52,7 @@ def _lib() -> ctypes.CDLL:
         "mjb_deleteBatch": (None, [_VP]),
         "mjb_setModels": (None, [_VP, _VP]),
         "mjb_step": (_CI, [_VP, _VP, _CI, _CI, _CI]),
+        "mjb_forward": (_CI, [_VP, _VP, _CI, _CI]),
         "mjb_nstate": (_CI, [_VP]),
         "mjb_state": (_VP, [_VP]),
         "mjb_stateComponent": (_VP, [_VP, _CI, ctypes.POINTER(_CI)]),
@@ -81,9 +84,14 @@ class PhysicsBatch:
         every simulation then runs on the batch's copy of the first model with its own
         ``body_pos`` (one model in the cache instead of ``nsim``). Otherwise each runs
         on its own model.
+    outputs : tuple of str
+        MjData fields copied out after every call (:attr:`out`): (nsim, n, 3) or
+        (nsim, n, 6) for the body and site vectors of :data:`OUTPUTS`, (nsim, size)
+        for any other field.
     """
 
-    def __init__(self, models: list[mujoco.MjModel], shared: bool = False) -> None:
+    def __init__(self, models: list[mujoco.MjModel], shared: bool = False,
+                 outputs: tuple[str, ...] = OUTPUTS) -> None:
         if not models:
             raise ValueError("models must hold at least one MjModel")
         lib = self._lib = _lib()
@@ -122,16 +130,15 @@ class PhysicsBatch:
         self.warnings = _view(lib.mjb_warning(ptr), (self.nsim, nw, 2), ctypes.c_int)[:, :, 1]
         self._status = _view(lib.mjb_status(ptr), (self.nsim,), ctypes.c_int)
         self.out: dict[str, np.ndarray] = {}
-        m0 = models[0]
-        rows = {"xipos": (m0.nbody, 3), "cvel": (m0.nbody, 6), "cacc": (m0.nbody, 6),
-                "subtree_com": (m0.nbody, 3), "site_xpos": (m0.nsite, 3),
-                "cfrc_int": (m0.nbody, 6)}
-        for name in OUTPUTS:
+        for name in outputs:
             size, elem = _CI(), _CI()
             addr = lib.mjb_output(ptr, name.encode(), ctypes.byref(size), ctypes.byref(elem))
             if not addr:
                 raise RuntimeError(f"mjb_output could not bind {name!r}")
-            self.out[name] = _view(addr, (self.nsim, *rows[name]), ctypes.c_double)
+            width = _ROW_WIDTH.get(name)
+            shape = (self.nsim, size.value) if width is None else (
+                self.nsim, size.value // width, width)
+            self.out[name] = _view(addr, shape, ctypes.c_double)
 
     # ------------------------------------------------------------------ models, state
     def set_model(self, sim: int, model: mujoco.MjModel) -> None:
@@ -162,6 +169,21 @@ class PhysicsBatch:
             True where MuJoCo raised an error in the simulation (its state is then the
             one before the call).
         """
+        return self._call(self._lib.mjb_step, ids, int(nstep), 0)
+
+    def forward(self, stage: int, ids: np.ndarray | None = None) -> np.ndarray:
+        """Compute the forward stages up to ``stage`` (``mujoco.mjtStage``) at the state
+        of the simulations ``ids`` (default all).
+
+        Returns
+        -------
+        ndarray, shape (nsim,), bool
+            True where MuJoCo raised an error in the simulation.
+        """
+        return self._call(self._lib.mjb_forward, ids, int(stage))
+
+    def _call(self, fn: object, ids: np.ndarray | None, *args: int) -> np.ndarray:
+        """One batch call on ``ids`` (all if None); per-simulation failure flags."""
         ptr = self._ptr
         if ptr is None:
             raise RuntimeError("PhysicsBatch is closed")
@@ -170,10 +192,10 @@ class PhysicsBatch:
             self._lib.mjb_setModels(ptr, arr)
             self._dirty = False
         if ids is None:
-            nfail = self._lib.mjb_step(ptr, None, 0, int(nstep), 0)
+            nfail = fn(ptr, None, 0, *args)  # type: ignore[operator]
         else:
             sel = np.ascontiguousarray(ids, dtype=np.intc)
-            nfail = self._lib.mjb_step(ptr, sel.ctypes.data, len(sel), int(nstep), 0)
+            nfail = fn(ptr, sel.ctypes.data, len(sel), *args)  # type: ignore[operator]
         if nfail:
             return self._status != 0
         return np.zeros(self.nsim, dtype=bool)

@@ -9,11 +9,17 @@ nominal parameters only, never from the (possibly perturbed) plant.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
 import mujoco
 import numpy as np
 
 from exo_gym.joints import JOINT_NAMES, N_JOINTS, Side, check_side
 from exo_gym.model.anthropometry import SEGMENTS
+
+if TYPE_CHECKING:
+    from exo_gym.env.batch import PhysicsBatch
 
 
 class Chain:
@@ -105,6 +111,8 @@ class NominalDynamics:
         self.total_mass_kg = self.chains["right"].total_mass
         self._scratch = np.zeros((N_JOINTS, N_JOINTS))
         self._bias = np.zeros(N_JOINTS)
+        self._batches: dict[str, PhysicsBatch] = {}
+        self._dense: dict[str, tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]] = {}
 
     def dynamics(self, q: np.ndarray, dq: np.ndarray, stance: str) -> tuple[np.ndarray, np.ndarray]:
         """Inertia matrix and bias forces of the chain pinned at the ``stance`` foot.
@@ -140,6 +148,81 @@ class NominalDynamics:
         mujoco.mj_rne(m, d, 0, self._bias)
         M = chain.full_inertia(d, self._scratch)
         return M, self._bias[chain.dadr].copy()
+
+    def dynamics_many(self, q: np.ndarray, dq: np.ndarray,
+                      stance: str | Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`dynamics` of ``n`` states at once, row by row the same bits.
+
+        The states go through MuJoCo's batch API (position and velocity stages, one
+        call per stance), not through one Python call each.
+
+        Parameters
+        ----------
+        q, dq : ndarray, shape (n, 7)
+            Joint positions (rad) and velocities (rad/s), canonical order.
+        stance : str or sequence of str
+            The pinned foot of every row, or of each row (``"right"``/``"left"``).
+
+        Returns
+        -------
+        M : ndarray, shape (n, 7, 7)
+            Joint-space inertias (kg m^2).
+        h : ndarray, shape (n, 7)
+            Coriolis, centrifugal and gravity torques (N m).
+        """
+        q = np.asarray(q, dtype=float)
+        dq = np.asarray(dq, dtype=float)
+        if q.ndim != 2 or q.shape[1] != N_JOINTS or dq.shape != q.shape:
+            raise ValueError(f"q and dq must both have shape (n, 7), got {q.shape} and "
+                             f"{dq.shape}")
+        n = q.shape[0]
+        sides = [stance] * n if isinstance(stance, str) else list(stance)
+        if len(sides) != n:
+            raise ValueError(f"stance must be one side or {n} sides, got {len(sides)}")
+        for s in set(sides):
+            check_side(s)
+        M = np.empty((n, N_JOINTS, N_JOINTS))
+        h = np.empty((n, N_JOINTS))
+        names = np.array(sides)
+        for side, chain in self.chains.items():
+            rows = np.flatnonzero(names == side)
+            if rows.size == 0:
+                continue
+            b = self._batch(side, n)
+            st, off = b.state, b.offset
+            st[rows[:, None], off["qpos"].start + chain.qadr] = q[rows]
+            st[rows[:, None], off["qvel"].start + chain.dadr] = dq[rows]
+            failed = b.forward(int(mujoco.mjtStage.mjSTAGE_VEL), rows)
+            if failed.any():
+                i = int(np.flatnonzero(failed)[0])
+                raise RuntimeError(f"MuJoCo failed on row {i}: {b.error(i)}")
+            idx, mask, ix = self._dense[side]
+            full = np.where(mask, b.out["M"][rows][:, idx], 0.0)
+            M[rows] = full[:, ix[0], ix[1]]
+            h[rows] = b.out["qfrc_bias"][rows][:, chain.dadr]
+        return M, h
+
+    def _batch(self, side: str, n: int) -> PhysicsBatch:
+        """The batch of ``n`` simulations of the ``side`` model (made on first use)."""
+        b = self._batches.get(side)
+        if b is None or b.nsim != n:
+            from exo_gym.env.batch import PhysicsBatch
+
+            m = self.chains[side].model  # type: ignore[index]
+            b = PhysicsBatch([m] * n, outputs=("M", "qfrc_bias"))
+            self._batches[side] = b
+            if side not in self._dense:
+                # Where mj_fullM puts each stored entry of the sparse inertia.
+                probe = mujoco.MjData(m)
+                probe.M[:] = np.arange(1, m.nM + 1)
+                full = np.zeros((m.nv, m.nv))
+                mujoco.mj_fullM(m, probe, full)
+                idx = full.astype(np.intp) - 1
+                mask = idx >= 0
+                dadr = self.chains[side].dadr  # type: ignore[index]
+                self._dense[side] = (np.where(mask, idx, 0), mask,
+                                     (dadr[:, None], dadr[None, :]))
+        return b
 
     def gravity(self, q: np.ndarray, stance: str) -> np.ndarray:
         """Gravity torques G(q) (N m), shape (7,)."""
