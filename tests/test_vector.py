@@ -630,3 +630,22 @@ def test_divergence_of_one_copy_ends_it_alone(bad: float) -> None:
         else:
             assert not info["diverged"].any() and not term.any()
     assert diverged_at == 20
+
+
+
+def test_a_batch_is_freed_once_by_a_finalizer() -> None:
+    """A batch is freed by a weakref finalizer (run at interpreter exit before modules
+    are torn down, unlike ``__del__``), once: by close() or by the object's end."""
+    m = ExoFaultEnv(duration=0.05).physics.model
+    b = PhysicsBatch([m, m])
+    assert not hasattr(PhysicsBatch, "__del__")
+    assert b._free.alive and b._free.atexit
+    b.close()
+    assert not b._free.alive and b.state.shape[0] == 0 and b.out == {}
+    b.close()  # a second close does nothing
+    with pytest.raises(RuntimeError, match="closed"):
+        b.step(1)
+    c = PhysicsBatch([m])
+    free = c._free
+    del c
+    assert not free.alive

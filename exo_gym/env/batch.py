@@ -22,6 +22,7 @@ from __future__ import annotations
 import ctypes
 import glob
 import os
+import weakref
 from functools import cache
 
 import mujoco
@@ -102,6 +103,8 @@ class PhysicsBatch:
         if not ptr:
             raise RuntimeError(f"mjb_makeBatch failed: {err.value.decode()}")
         self._ptr: int | None = ptr
+        # Freed when the object goes, or at interpreter exit before modules are torn down.
+        self._free = weakref.finalize(self, lib.mjb_deleteBatch, ptr)
         self._models = list(models)
         self.shared = bool(shared)
         self._dirty = not self.shared
@@ -210,13 +213,10 @@ class PhysicsBatch:
     def close(self) -> None:
         """Free the batch."""
         if self._ptr is not None:
-            self._lib.mjb_deleteBatch(self._ptr)
+            self._free()
             self._ptr = None
             # The views pointed into the freed batch.
             self.state = np.zeros((0, self.state.shape[1]))
             self.warnings = np.zeros((0, self.warnings.shape[1]), dtype=np.intc)
             self.out = {}
             self._body_pos = None
-
-    def __del__(self) -> None:
-        self.close()
