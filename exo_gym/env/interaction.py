@@ -18,6 +18,8 @@ joint-space spring ``K r^2 (q_h - q)`` of the method notes.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from exo_gym.joints import leg_indices
@@ -68,8 +70,6 @@ class CuffModel:
         ndarray, shape (7,)
             The model's torque buffer (overwritten by the next call).
         """
-        K, B = self.K, self.B
-        rt, rs, L = self.r_t, self.r_s, self.L
         tau = self.torque
         # Python floats for the arithmetic (cheaper than numpy on a few values); the
         # sines and cosines of the eight angles by numpy, as compute_many takes them.
@@ -82,9 +82,6 @@ class CuffModel:
         a = np.array(ang)
         sins, coss = np.sin(a).tolist(), np.cos(a).tolist()
         for leg, (ih, ik) in enumerate(self._legs):
-            # Thigh cuff r_t (sin a, -cos a), shank cuff L (sin a, -cos a) + r_s (sin b,
-            # -cos b), a the hip angle and b = hip - knee; the wearer's (h) and the
-            # exoskeleton's (e) points and velocities.
             j = 4 * leg
             da_h = dqh[ih]
             db_h = da_h - dqh[ik]
@@ -92,16 +89,8 @@ class CuffModel:
             cah, cbh, ca, cb = coss[j:j + 4]
             da_e = dqe[ih]
             db_e = da_e - dqe[ik]
-            ftx = K * (rt * sah - rt * sa) + B * (rt * cah * da_h - rt * ca * da_e)
-            ftz = K * (-rt * cah - -rt * ca) + B * (rt * sah * da_h - rt * sa * da_e)
-            fsx = (K * ((L * sah + rs * sbh) - (L * sa + rs * sb))
-                   + B * ((L * cah * da_h + rs * cbh * db_h) - (L * ca * da_e + rs * cb * db_e)))
-            fsz = (K * ((-L * cah - rs * cbh) - (-L * ca - rs * cb))
-                   + B * ((L * sah * da_h + rs * sbh * db_h) - (L * sa * da_e + rs * sb * db_e)))
-            # tau = J^T F: Jacobians of the thigh cuff (hip) and the shank cuff (hip, knee).
-            t[ih] = ((rt * ca) * ftx + (rt * sa) * ftz + (L * ca + rs * cb) * fsx
-                     + (L * sa + rs * sb) * fsz)
-            t[ik] = (-rs * cb) * fsx + (-rs * sb) * fsz
+            ftx, ftz, fsx, fsz, t[ih], t[ik] = self._leg(sah, cah, sbh, cbh, sa, ca, sb, cb,
+                                                         da_h, db_h, da_e, db_e)
             fs += (ftx, ftz, fsx, fsz)
         tau[:] = t
         f = self.force_xz
@@ -125,8 +114,6 @@ class CuffModel:
         force_n : ndarray, shape (n, 4)
             Cuff force magnitudes (N), :data:`CUFF_NAMES` order.
         """
-        K, B = self.K, self.B
-        rt, rs, L = self.r_t, self.r_s, self.L
         n = q.shape[0]
         tau = np.zeros((n, 7))
         fxz = np.empty((n, 4, 2))
@@ -148,18 +135,38 @@ class CuffModel:
             cah, cbh, ca, cb = (coss[:, j + c] for c in range(4))
             da_e = dq[:, ih]
             db_e = da_e - dq[:, ik]
-            ftx = K * (rt * sah - rt * sa) + B * (rt * cah * da_h - rt * ca * da_e)
-            ftz = K * (-rt * cah - -rt * ca) + B * (rt * sah * da_h - rt * sa * da_e)
-            fsx = (K * ((L * sah + rs * sbh) - (L * sa + rs * sb))
-                   + B * ((L * cah * da_h + rs * cbh * db_h) - (L * ca * da_e + rs * cb * db_e)))
-            fsz = (K * ((-L * cah - rs * cbh) - (-L * ca - rs * cb))
-                   + B * ((L * sah * da_h + rs * sbh * db_h) - (L * sa * da_e + rs * sb * db_e)))
-            tau[:, ih] = ((rt * ca) * ftx + (rt * sa) * ftz + (L * ca + rs * cb) * fsx
-                          + (L * sa + rs * sb) * fsz)
-            tau[:, ik] = (-rs * cb) * fsx + (-rs * sb) * fsz
+            ftx, ftz, fsx, fsz, tau[:, ih], tau[:, ik] = self._leg(
+                sah, cah, sbh, cbh, sa, ca, sb, cb, da_h, db_h, da_e, db_e)
             fxz[:, 2 * leg, 0], fxz[:, 2 * leg, 1] = ftx, ftz
             fxz[:, 2 * leg + 1, 0], fxz[:, 2 * leg + 1, 1] = fsx, fsz
         return tau, np.hypot(fxz[:, :, 0], fxz[:, :, 1])
+
+    def _leg(self, sah: Any, cah: Any, sbh: Any, cbh: Any, sa: Any, ca: Any, sb: Any,
+             cb: Any, da_h: Any, db_h: Any, da_e: Any, db_e: Any) -> tuple[Any, ...]:
+        """One leg's cuff forces and joint torques, on floats or on arrays alike.
+
+        Thigh cuff r_t (sin a, -cos a), shank cuff L (sin a, -cos a) + r_s (sin b,
+        -cos b), a the hip angle and b = hip - knee; ``s``/``c`` the sines and cosines
+        of a and b, ``h`` the wearer's, unsuffixed the exoskeleton's, ``d`` their rates.
+
+        Returns
+        -------
+        tuple
+            Thigh force (x, z), shank force (x, z) in N; hip and knee torque in N m
+            (tau = J^T F, the Jacobians of the thigh cuff and the shank cuff).
+        """
+        K, B = self.K, self.B
+        rt, rs, L = self.r_t, self.r_s, self.L
+        ftx = K * (rt * sah - rt * sa) + B * (rt * cah * da_h - rt * ca * da_e)
+        ftz = K * (-rt * cah - -rt * ca) + B * (rt * sah * da_h - rt * sa * da_e)
+        fsx = (K * ((L * sah + rs * sbh) - (L * sa + rs * sb))
+               + B * ((L * cah * da_h + rs * cbh * db_h) - (L * ca * da_e + rs * cb * db_e)))
+        fsz = (K * ((-L * cah - rs * cbh) - (-L * ca - rs * cb))
+               + B * ((L * sah * da_h + rs * sbh * db_h) - (L * sa * da_e + rs * sb * db_e)))
+        t_hip = ((rt * ca) * ftx + (rt * sa) * ftz + (L * ca + rs * cb) * fsx
+                 + (L * sa + rs * sb) * fsz)
+        t_knee = (-rs * cb) * fsx + (-rs * sb) * fsz
+        return ftx, ftz, fsx, fsz, t_hip, t_knee
 
     def reset(self) -> None:
         """Zero the stored forces."""
