@@ -84,22 +84,11 @@ import numpy as np
 from exo_gym.controllers.base import Measurement
 from exo_gym.controllers.fdi import FaultDetector, is_noisy_scenario
 from exo_gym.controllers.friction import FrictionIdentifier
+from exo_gym.controllers.linalg import diagonal, inv, matvec, solve
 from exo_gym.controllers.observer import DISCRETISATIONS, SuperTwistingObserver
 from exo_gym.controllers.params import ParamsBase, SearchDim, document, spec
 from exo_gym.controllers.pftc import PFTC, PFTCParams
 from exo_gym.joints import N_JOINTS
-
-try:
-    # The gufunc behind np.linalg.inv, without its per-call wrapping (a third of the
-    # cost on a 7 x 7 matrix); same bits. M^ is symmetric positive definite.
-    from numpy.linalg import _umath_linalg
-
-    def _inv(m: np.ndarray) -> np.ndarray:
-        return _umath_linalg.inv(m, signature="d->d")
-except (ImportError, AttributeError):                  # pragma: no cover
-
-    def _inv(m: np.ndarray) -> np.ndarray:
-        return np.linalg.inv(m)
 
 
 @document
@@ -324,7 +313,7 @@ class AFTC(PFTC):
         m, h = self.nominal.dynamics(meas.q, dq, meas.stance)
         # One inversion per step serves f = M^-1 (tau - h), the observers' input map and
         # the blanked S3 acceleration.
-        m_inv = _inv(m)
+        m_inv = inv(m)
         if since == 0:
             self._on_switch(meas, m)
         self._m, self._h, self._m_inv = m, h, m_inv
@@ -338,7 +327,7 @@ class AFTC(PFTC):
             elif held is not None:
                 # The observer's acceleration is unreliable while it reconverges: use
                 # the model with the held torque estimate.
-                acc = m_inv @ (self._model_input(self.last_action) + held - h)
+                acc = matvec(m_inv, self._model_input(self.last_action) + held - h)
             else:
                 acc = self.observer.acceleration
         else:
@@ -362,7 +351,7 @@ class AFTC(PFTC):
     def _torque_estimate(self, m: np.ndarray) -> np.ndarray:
         """Control observer's unknown torque (N m): z^, or M^ z^ in acceleration form."""
         z = self.observer.z
-        return z.copy() if self._torque_input else m @ z
+        return z.copy() if self._torque_input else matvec(m, z)
 
     def _on_switch(self, meas: Measurement, m_new: np.ndarray) -> None:
         """The stance flag changed: new model; restart x1^, set z^ (``switch_z``)."""
@@ -370,28 +359,28 @@ class AFTC(PFTC):
         for o in self._observers():
             torque_units = self._torque_input or o is not self.observer
             if mode == "zero":
-                z = np.zeros(N_JOINTS)
+                z = np.zeros_like(o.z)
             elif (mode == "torque") == torque_units:
                 z = o.z                                    # already in the kept units
             elif mode == "torque":
-                z = np.linalg.solve(m_new, self._m @ o.z)  # acceleration form, keep M^ z^
+                z = solve(m_new, matvec(self._m, o.z))  # acceleration form, keep M^ z^
             else:
-                z = m_new @ (self._m_inv @ o.z)            # torque form, keep M^-1 z^
+                z = matvec(m_new, matvec(self._m_inv, o.z))  # torque form, keep M^-1 z^
             o.restart(meas.q, z=z)
 
     def _after_clip(self, meas: Measurement, tau_raw: np.ndarray,
                     tau_applied: np.ndarray) -> None:
         self._integrate(tau_raw)
         m, h, m_inv = self._m, self._h, self._m_inv
-        f = m_inv @ (self._model_input(tau_applied) - h)
+        f = matvec(m_inv, self._model_input(tau_applied) - h)
         obs = self.observer
         if self._momentum:
             obs.update(meas.q, f, input_map=m_inv, input_rate=self._a3_tau, output_map=m)
         elif self._torque_input:
-            obs.update(meas.q, f, self._l_tau * m_inv.diagonal(), input_map=m_inv,
+            obs.update(meas.q, f, self._l_tau * diagonal(m_inv), input_map=m_inv,
                        input_rate=self._a3_tau)
         else:
-            obs.update(meas.q, f, self._l_tau / m.diagonal())
+            obs.update(meas.q, f, self._l_tau / diagonal(m))
         if not self._blank:
             # Low-passed like the FDI residual; held while blanked (switch_blank_s).
             gamma = self._held_gamma if self.step_count > 0 else 1.0
@@ -400,7 +389,7 @@ class AFTC(PFTC):
             self.estimator.update(meas.q, f, input_map=m_inv, input_rate=self._a3_tau,
                                   output_map=m)
         z = self.estimator.z
-        self._fault_raw = z.copy() if self._estimate_in_torque else m @ z
+        self._fault_raw = z.copy() if self._estimate_in_torque else matvec(m, z)
         fault = self._fault_raw
         if self.params.friction_id:
             fr = self.friction

@@ -102,7 +102,7 @@ class FrictionIdentifier:
     def torque(self, dq: np.ndarray) -> np.ndarray:
         """Fitted friction part of the unknown torque (N m) at velocities dq (rad/s)."""
         th = self.theta
-        return th[:, 0] * np.sign(dq) + th[:, 1] * dq
+        return th[..., 0] * np.sign(dq) + th[..., 1] * dq
 
     def freeze(self) -> None:
         """Stop fitting (a fault is detected): theta stays as it is."""
@@ -136,23 +136,52 @@ class FrictionIdentifier:
             self._fit(np.asarray(dq, dtype=float), np.asarray(z, dtype=float))
 
     def _fit(self, dq: np.ndarray, y: np.ndarray) -> None:
-        """One RLS step per joint, written out for the symmetric 2 x 2 covariance."""
-        # Per joint: K = P phi / (lam + phi' P phi); theta += K (y - phi' theta);
-        # P = (P - K phi' P) / lam, with phi = [s, v] = [sign(dq), dq].
-        s, v = np.sign(dq), dq
-        th, lam = self.theta, self.lam
-        p00, p01, p11 = self._p00, self._p01, self._p11
-        q0 = p00 * s + p01 * v                       # P phi
-        q1 = p01 * s + p11 * v
-        denom = lam + (s * q0 + v * q1)
-        g0, g1 = q0 / denom, q1 / denom
-        err = y - (s * th[:, 0] + v * th[:, 1])
-        th[:, 0] += g0 * err
-        th[:, 1] += g1 * err
-        n00 = (p00 - g0 * q0) / lam
-        n01 = (p01 - g0 * q1) / lam
-        n11 = (p11 - g1 * q1) / lam
-        # Forgetting inflates P along directions the motion does not excite; never let
-        # the fit be less certain than the prior (P scaled back, staying positive).
-        scale = np.maximum(1.0, np.maximum(n00, n11) / self._p0)
-        self._p00, self._p01, self._p11 = n00 / scale, n01 / scale, n11 / scale
+        """One RLS step per joint (:func:`rls_step`)."""
+        th = self.theta
+        t0, t1, self._p00, self._p01, self._p11 = rls_step(
+            th[:, 0], th[:, 1], self._p00, self._p01, self._p11, dq, y, self.lam, self._p0)
+        th[:, 0] = t0
+        th[:, 1] = t1
+
+
+def rls_step(t0: np.ndarray, t1: np.ndarray, p00: np.ndarray, p01: np.ndarray,
+             p11: np.ndarray, dq: np.ndarray, y: np.ndarray, lam: float,
+             p0: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """One recursive-least-squares step per joint, written out for the symmetric 2 x 2
+    covariance (element-wise: any shape, e.g. (7,) or (copies, 7)).
+
+    Parameters
+    ----------
+    t0, t1 : ndarray
+        Coulomb (N m) and viscous (N m s/rad) coefficients.
+    p00, p01, p11 : ndarray
+        The covariance's entries (units of the noise variance).
+    dq, y : ndarray
+        Velocity sample (rad/s) and unknown-torque sample (N m).
+    lam : float
+        Forgetting factor in (0, 1].
+    p0 : float
+        The prior's variance: the covariance is never let above it.
+
+    Returns
+    -------
+    t0, t1, p00, p01, p11 : ndarray
+        The updated coefficients and covariance entries.
+    """
+    # Per joint: K = P phi / (lam + phi' P phi); theta += K (y - phi' theta);
+    # P = (P - K phi' P) / lam, with phi = [s, v] = [sign(dq), dq].
+    s, v = np.sign(dq), dq
+    q0 = p00 * s + p01 * v                       # P phi
+    q1 = p01 * s + p11 * v
+    denom = lam + (s * q0 + v * q1)
+    g0, g1 = q0 / denom, q1 / denom
+    err = y - (s * t0 + v * t1)
+    t0 = t0 + g0 * err
+    t1 = t1 + g1 * err
+    n00 = (p00 - g0 * q0) / lam
+    n01 = (p01 - g0 * q1) / lam
+    n11 = (p11 - g1 * q1) / lam
+    # Forgetting inflates P along directions the motion does not excite; never let the
+    # fit be less certain than the prior (P scaled back, staying positive).
+    scale = np.maximum(1.0, np.maximum(n00, n11) / p0)
+    return t0, t1, n00 / scale, n01 / scale, n11 / scale

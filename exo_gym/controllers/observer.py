@@ -50,6 +50,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from exo_gym.controllers.linalg import matvec
+
 DISCRETISATIONS: tuple[str, ...] = ("taylor", "euler", "semi_implicit")
 
 
@@ -87,10 +89,14 @@ class SuperTwistingObserver:
         Update period (s).
     discretisation : {"taylor", "euler", "semi_implicit"}
         Integration scheme (see the module docstring).
+    copies : int, optional
+        Run this many independent observers at once: the state then has shape
+        (copies, n), every argument of :meth:`update` gains that leading axis (the
+        gains may keep shape (n,)), and each copy gives the same bits as one observer.
     """
 
     def __init__(self, lipschitz: np.ndarray, dt: float,
-                 discretisation: str = "taylor") -> None:
+                 discretisation: str = "taylor", copies: int | None = None) -> None:
         if discretisation not in DISCRETISATIONS:
             raise ValueError(f"discretisation must be one of {DISCRETISATIONS}, "
                              f"got {discretisation!r}")
@@ -98,23 +104,40 @@ class SuperTwistingObserver:
             raise ValueError(f"dt must be a positive period in s, got {dt}")
         self.a1, self.a2, self.a3 = levant_gains(lipschitz)
         self.n = self.a1.shape[0]
+        if copies is not None and (not isinstance(copies, int) or copies < 1):
+            raise ValueError(f"copies must be a positive int or None, got {copies!r}")
+        self._shape: tuple[int, ...] = (self.n,) if copies is None else (copies, self.n)
         self.dt = float(dt)
         self.discretisation = discretisation
-        self.x1 = np.zeros(self.n)
-        self.x2 = np.zeros(self.n)
-        self.z = np.zeros(self.n)
-        self.f_last = np.zeros(self.n)
-        self._bz = np.zeros(self.n)
-        self.initialised = False
+        self.reset()
 
     def reset(self, x1: np.ndarray | None = None, x2: np.ndarray | None = None) -> None:
         """Restart from a measured position (rad) and velocity (rad/s); z^ = 0."""
-        self.x1 = np.zeros(self.n) if x1 is None else np.array(x1, dtype=float)
-        self.x2 = np.zeros(self.n) if x2 is None else np.array(x2, dtype=float)
-        self.z = np.zeros(self.n)
-        self.f_last = np.zeros(self.n)
-        self._bz = np.zeros(self.n)
+        shape = self._shape
+        self.x1 = np.zeros(shape) if x1 is None else np.array(x1, dtype=float)
+        self.x2 = np.zeros(shape) if x2 is None else np.array(x2, dtype=float)
+        self.z = np.zeros(shape)
+        self.f_last = np.zeros(shape)
+        self._bz = np.zeros(shape)
         self.initialised = x1 is not None
+
+    def reset_rows(self, rows: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> None:
+        """:meth:`reset` of the copies ``rows`` (bool, shape (copies,)) to the rows of a
+        measured position x1 (rad) and velocity x2 (rad/s), both (copies, n)."""
+        # Written into copies: a state array may be shared with another attribute.
+        self.x1, self.x2 = _put(self.x1, rows, x1[rows]), _put(self.x2, rows, x2[rows])
+        self.z, self.f_last = _put(self.z, rows, 0.0), _put(self.f_last, rows, 0.0)
+        self._bz = _put(self._bz, rows, 0.0)
+
+    def restart_rows(self, rows: np.ndarray, x1: np.ndarray, x2: np.ndarray | None = None,
+                     z: np.ndarray | None = None) -> None:
+        """:meth:`restart` of the copies ``rows`` (bool, shape (copies,)) from the rows
+        of x1 (rad), x2 (rad/s) and z (input units), each (copies, n) or None."""
+        self.x1 = _put(self.x1, rows, x1[rows])
+        if x2 is not None:
+            self.x2 = _put(self.x2, rows, x2[rows])
+        if z is not None:
+            self.z = _put(self.z, rows, z[rows])
 
     def restart(self, x1: np.ndarray, x2: np.ndarray | None = None,
                 z: np.ndarray | None = None) -> None:
@@ -188,11 +211,11 @@ class SuperTwistingObserver:
         b = input_map
         # sig^(2/3)(x) = c |c| with c = cbrt(x); sig^(1/2)(x) = sqrt|x| sign(x).
         if output_map is not None and b is not None:
-            c = np.cbrt(output_map @ e_o)              # of the momentum-like error
+            c = np.cbrt(matvec(output_map, e_o))       # of the momentum-like error
             w_m = self.a1 * c * np.abs(c)              # N m s
             sign_w = np.sign(c)
-            w = b @ w_m
-            inj2 = b @ (self.a2 * np.sqrt(np.abs(w_m)) * sign_w)
+            w = matvec(b, w_m)
+            inj2 = matvec(b, self.a2 * np.sqrt(np.abs(w_m)) * sign_w)
         else:
             c = np.cbrt(e_o)
             w = self.a1 * c * np.abs(c)
@@ -202,12 +225,12 @@ class SuperTwistingObserver:
         inj3 = a3 * sign_w
         if self.discretisation == "semi_implicit":
             self.z = self.z + dt * inj3
-            bz = self.z if b is None else b @ self.z
+            bz = self.z if b is None else matvec(b, self.z)
             self.x2 = self.x2 + dt * (f + inj2 + bz)
             self.x1 = self.x1 + dt * (self.x2 + w)
         else:
             x2_old, z_old = self.x2, self.z
-            bz = z_old if b is None else b @ z_old
+            bz = z_old if b is None else matvec(b, z_old)
             fbz = f + bz
             if self.discretisation == "taylor":
                 self.x1 = self.x1 + dt * (x2_old + w) + (0.5 * dt * dt) * fbz
@@ -217,3 +240,10 @@ class SuperTwistingObserver:
             self.z = z_old + dt * inj3
         self.f_last = np.array(f, dtype=float)
         self._bz = bz
+
+
+def _put(a: np.ndarray, rows: np.ndarray, value: np.ndarray | float) -> np.ndarray:
+    """A copy of ``a`` with ``a[rows] = value``."""
+    out = a.copy()
+    out[rows] = value
+    return out

@@ -48,6 +48,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from exo_gym.controllers.base import Controller, Measurement
+from exo_gym.controllers.linalg import matvec, solve
 from exo_gym.controllers.params import ParamsBase, SearchDim, document, spec
 from exo_gym.joints import N_JOINTS
 
@@ -219,7 +220,7 @@ class PFTC(Controller):
                       dq: np.ndarray) -> np.ndarray:
         """Joint acceleration estimate for S3 (rad/s^2, (7,))."""
         if self.params.accel_source == "model":
-            return np.linalg.solve(m, self._torque_delivered() - h)
+            return solve(m, self._torque_delivered() - h)
         if self._dq_prev is None:
             self._acc = meas.ddq_ref.copy()
         elif self.steps_since_switch == 1:
@@ -238,21 +239,45 @@ class PFTC(Controller):
 
     def _sliding_torque(self, meas: Measurement, dq: np.ndarray, acc: np.ndarray,
                         m: np.ndarray, h: np.ndarray) -> np.ndarray:
-        """Back-stepping NFITSMC torque (N m, (7,)) from error, velocity and acceleration."""
-        e = meas.q - meas.q_ref
-        de = dq - meas.dq_ref
+        """Back-stepping NFITSMC torque (N m, (..., 7)) from error, velocity and
+        acceleration; one state or a stack of them (leading axis of copies)."""
+        ddq_cmd, v2, v3, s2 = self._sliding_terms(meas.q - meas.q_ref, dq - meas.dq_ref, acc,
+                                                  meas.ddq_ref, self.s1, self.i3, self.u_as)
+        self.v1, self.v2, self.v3, self._s2 = self.s1.copy(), v2, v3, s2
+        return matvec(m, ddq_cmd) + h
+
+    def _sliding_terms(self, e: np.ndarray, de: np.ndarray, acc: np.ndarray,
+                       ddq_ref: np.ndarray, s1: np.ndarray, i3: np.ndarray,
+                       u_as: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                  np.ndarray]:
+        """The law's element-wise part (no state is changed).
+
+        Parameters
+        ----------
+        e, de : ndarray, shape (..., 7)
+            Tracking error q - q_ref (rad) and its rate (rad/s).
+        acc, ddq_ref : ndarray, shape (..., 7)
+            Joint acceleration estimate and reference acceleration (rad/s^2).
+        s1, i3, u_as : ndarray, shape (..., 7)
+            The integral states S1 (rad s), int(xi3 v3 + v2) dt and U_as (rad/s).
+
+        Returns
+        -------
+        ddq_cmd : ndarray, shape (..., 7)
+            Commanded acceleration (rad/s^2): the torque is M^ ddq_cmd + h^.
+        v2, v3, s2 : ndarray, shape (..., 7)
+            Back-stepping errors v2 (rad), v3 (rad/s) and the surface S2 (rad).
+        """
         r, lam = self._r, self._lam
         abs_e = np.abs(e)
         s2 = e + self._k1 * abs_e**lam * np.sign(e) + self._k2 * sig(de, r)
         psi = de * (1.0 + self._k1 * lam * abs_e ** (lam - 1.0))
         xi_mat = self._k2 * r * np.maximum(np.abs(de), self._eps) ** (r - 1.0)
-        v1 = self.s1
-        v2 = s2 + self._xi1 * v1
-        alpha2 = -self._xi2 * v2 - v1 - self._xi1 * s2
-        s3 = psi + xi_mat * (acc - meas.ddq_ref)
-        self.v1, self.v2, self.v3, self._s2 = v1.copy(), v2, s3 - alpha2, s2
-        ddq_cmd = meas.ddq_ref + (alpha2 - psi - self.i3 - self.u_as) / xi_mat
-        return m @ ddq_cmd + h
+        v2 = s2 + self._xi1 * s1
+        alpha2 = -self._xi2 * v2 - s1 - self._xi1 * s2
+        s3 = psi + xi_mat * (acc - ddq_ref)
+        ddq_cmd = ddq_ref + (alpha2 - psi - i3 - u_as) / xi_mat
+        return ddq_cmd, v2, s3 - alpha2, s2
 
     def _control(self, meas: Measurement) -> np.ndarray:
         m, h = self.nominal.dynamics(meas.q, meas.dq, meas.stance)
@@ -265,6 +290,19 @@ class PFTC(Controller):
 
     def _integrate(self, tau_raw: np.ndarray) -> None:
         """Advance S1, int(xi3 v3 + v2), U_as and A^ by one control period."""
+        since = self.steps_since_switch
+        self._advance(tau_raw, since is not None and since < self._freeze_steps)
+
+    def _advance(self, tau_raw: np.ndarray, frozen: bool | np.ndarray) -> None:
+        """Advance the integral states by one period, for one state or a stack.
+
+        Parameters
+        ----------
+        tau_raw : ndarray, shape (..., 7)
+            Unclipped torque (N m); a saturated joint's states are held (anti-windup).
+        frozen : bool or ndarray of bool, shape (...)
+            A^ is not adapted (``switch_freeze_s`` after a stance switch), per copy.
+        """
         dt = self.dt
         v3 = self.v3
         abs_v3 = np.abs(v3)
@@ -278,9 +316,8 @@ class PFTC(Controller):
         d_i3 = dt * (self._xi3 * v3 + self.v2)
         d_uas = dt * (self.a_hat + self._xi) * np.sign(v3)
         d_a = dt * rate
-        since = self.steps_since_switch
-        if since is not None and since < self._freeze_steps:
-            d_a = np.zeros(N_JOINTS)
+        if np.any(frozen):
+            d_a[frozen] = 0.0
         if self.params.anti_windup:
             hold = np.abs(tau_raw) > self.torque_limits
             if hold.any():
