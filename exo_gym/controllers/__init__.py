@@ -35,6 +35,7 @@ from exo_gym.controllers.oracle import AFTCOracle, PFTCOracle, SMCOracle
 from exo_gym.controllers.params import ParamsBase, SearchDim, resolve
 from exo_gym.controllers.pftc import PFTC, PFTCParams
 from exo_gym.controllers.smc import SMC, SMCParams
+from exo_gym.controllers.vector import VECTOR_CONTROLLERS, VectorController
 
 REGISTRY: dict[str, type[Controller]] = {
     "ctc": CTC,
@@ -162,6 +163,46 @@ def make(name: str, env: Any, *, params_path: str | Path | bool | None = True,
     return cls(env, resolve(cls.Params, param_file_name(name), params, params_path))
 
 
+def make_vector(name: str, env: Any, *, params_path: str | Path | bool | None = True,
+                **params: Any) -> VectorController:
+    """Build a controller over the copies of a vector env (:mod:`exo_gym.controllers.vector`).
+
+    Row ``i`` of its actions has the same bits as :func:`make`'s controller, with the
+    same parameters, given copy ``i``'s observations since its reset.
+
+    Parameters
+    ----------
+    name : str
+        One of :func:`available_vector` (``"pftc"``, ``"aftc"``).
+    env : gymnasium.vector.VectorEnv
+        ``gym.make_vec("ExoFault-v0", num_envs=n, ...)`` (reads ``num_envs``,
+        ``unwrapped.nominal``, ``.dt``, ``.observation_structure``).
+    params_path : str, Path, bool or None
+        As for :func:`make`.
+    **params
+        Parameter overrides, as for :func:`make`.
+
+    Returns
+    -------
+    VectorController
+        A reset controller: ``predict`` maps (n, n_obs) observations to (n, 7) torques.
+    """
+    try:
+        cls = VECTOR_CONTROLLERS[name]
+    except KeyError:
+        raise ValueError(f"controller {name!r} has no form over copies; allowed: "
+                         f"{', '.join(VECTOR_CONTROLLERS)} (use make() per env for the "
+                         f"others)") from None
+    if params_path is True:
+        params_path = shipped_param_path(name, env_ground(env)) or False
+    return cls(env, resolve(cls.Params, param_file_name(name), params, params_path))
+
+
+def available_vector() -> tuple[str, ...]:
+    """Names accepted by :func:`make_vector`."""
+    return tuple(VECTOR_CONTROLLERS)
+
+
 def param_file_name(name: str) -> str:
     """Name of the parameter file (``envs/params/<file>.yaml``) a controller starts from."""
     return str(getattr(controller_class(name), "param_file", name))
@@ -208,6 +249,7 @@ __all__ = [
     "PFTC",
     "REGISTRY",
     "SMC",
+    "VECTOR_CONTROLLERS",
     "AFTCOracle",
     "AFTCParams",
     "CTCParams",
@@ -219,11 +261,14 @@ __all__ = [
     "SMCOracle",
     "SMCParams",
     "SearchDim",
+    "VectorController",
     "available",
+    "available_vector",
     "controller_class",
     "env_ground",
     "env_overrides",
     "make",
+    "make_vector",
     "param_file_name",
     "registered_ground",
     "shipped_param_path",

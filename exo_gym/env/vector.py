@@ -139,6 +139,11 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
         self.render_mode = None
         self.dt = e0.dt
         self.reference = e0.reference
+        # What a controller reads (the same for every copy): the nominal model, the
+        # observation layout and the scenario card (its noise and uncertainty levels).
+        self.nominal = e0.nominal
+        self.observation_structure = e0.observation_structure
+        self.scenario = e0.scenario
         self.torque_limits = e0.torque_limits.copy()
         self._neg_lim = -self.torque_limits
         self._passive = e0.fault_engine.is_passive

@@ -1,0 +1,305 @@
+"""Controllers over copies (make_vector): row by row the single controllers' bits."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import exo_gym  # noqa: F401
+from exo_gym import controllers
+from exo_gym.controllers.fdi import FaultDetector
+from exo_gym.controllers.friction import FrictionIdentifier
+from exo_gym.controllers.observer import SuperTwistingObserver
+from exo_gym.controllers.vector import FaultDetectorVector, FrictionIdentifierVector
+from exo_gym.faults import Scenario
+from exo_gym.joints import N_JOINTS
+
+ARRAY_KEYS = ("A_hat", "v1", "v2", "v3", "U_as", "S2", "dq_hat", "z_hat", "fault_torque_hat",
+              "fault_torque_raw", "torque_cancelled", "friction_hat", "friction_coef",
+              "fdi_residual", "fault_detected")
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    """The same bits (sign of zero included; NaN equal to NaN), same shape."""
+    a, b = np.asarray(a), np.asarray(b)
+    if a.shape != b.shape or a.dtype != b.dtype:
+        return False
+    if a.dtype.kind != "f":
+        return bool(np.array_equal(a, b))
+    eq = ((a == b) & (np.signbit(a) == np.signbit(b))) | (np.isnan(a) & np.isnan(b))
+    return bool(eq.all())
+
+
+def _assert_diagnostics(vec: Any, singles: list[Any]) -> None:
+    d = vec.diagnostics()
+    rows = [p.diagnostics() for p in singles]
+    assert set(d) == set(rows[0])
+    for key in d:
+        if key == "detection_time":
+            want = np.array([np.nan if r[key] is None else r[key] for r in rows])
+            assert _same(d[key], want), key
+        elif key == "isolated_joint":
+            assert list(d[key]) == [r[key] for r in rows], key
+        else:
+            assert _same(d[key], np.array([r[key] for r in rows])), key
+
+
+def _early_bias() -> Scenario:
+    """A 25 N m bias on the right hip from 0.6 s: detection, isolation and the friction
+    fit's freeze within a short run."""
+    return Scenario.from_dict({
+        "name": "early_hip_bias", "duration": 10.0,
+        "faults": [{"channel": "actuator", "type": "bias", "joint": "hip_r", "onset": 0.6,
+                    "profile": "abrupt", "end": None, "params": {"bias": 25.0}}],
+        "noise": {"torque": 0.0, "encoder_std": 0.0},
+        "uncertainty": {"mass": 0.0, "inertia": 0.0, "com": 0.0, "friction": 0.0},
+        "human": {"stride_time_cv": 0.0, "amplitude_cv": 0.0}})
+
+
+def run_pair(name: str, scenario: str | Scenario, n: int, steps: int, seed: int = 3,
+             duration: float | None = None, resets: dict[int, list[int]] | None = None,
+             **opts: Any) -> tuple[Any, list[Any], dict[str, int]]:
+    """Drive ``make_vector(name)`` on a vector env and ``make(name)`` on ``n`` single envs
+    side by side, with next-step autoreset, and assert every action equal bit for bit.
+
+    ``resets`` maps a step to copies reset (env and controller) before it.
+    """
+    if scenario == "early_hip_bias":
+        scenario = _early_bias()
+    kw: dict[str, Any] = {"scenario": scenario, "terminate_on_fall": False,
+                          "duration": duration if duration is not None else steps / 1000 + 1}
+    venv = gym.make_vec("ExoFault-v0", num_envs=n, **kw)
+    envs = [gym.make("ExoFault-v0", **kw).unwrapped for _ in range(n)]
+    vec = controllers.make_vector(name, venv, **opts)
+    singles = [controllers.make(name, e, **opts) for e in envs]
+    obs, _ = venv.reset(seed=seed)
+    single_obs = [e.reset(seed=seed + i)[0] for i, e in enumerate(envs)]
+    ended = np.zeros(n, dtype=bool)     # episode ended on the last step
+    starts = np.zeros(n, dtype=bool)    # first observation of an episode
+    counts = {"switches": 0, "episodes": 0}
+    resets = resets or {}
+    for k in range(steps):
+        if k in resets:
+            mask = np.zeros(n, dtype=bool)
+            mask[resets[k]] = True
+            obs, _ = venv.reset(options={"reset_mask": mask})
+            for i in resets[k]:
+                single_obs[i] = envs[i].reset()[0]
+                singles[i].reset()
+            starts = starts | mask
+        action, _ = vec.predict(obs, episode_start=starts)
+        live = ~ended
+        for i in np.flatnonzero(live):
+            a, _ = singles[i].predict(single_obs[i])
+            assert _same(action[i], a), (k, i, action[i] - a)
+        # after predict the switch step counts 1
+        counts["switches"] += int(np.sum(vec.steps_since_switch == 1))
+        starts = ended.copy()
+        obs, _, term, trunc, _ = venv.step(action)
+        for i in range(n):
+            if ended[i]:
+                single_obs[i] = envs[i].reset()[0]
+                singles[i].reset()
+                counts["episodes"] += 1
+            else:
+                single_obs[i] = envs[i].step(action[i])[0]
+            assert _same(obs[i], single_obs[i]), (k, i)
+        ended = term | trunc
+    venv.close()
+    return vec, [s for s, e in zip(singles, ended, strict=True) if not e], counts
+
+
+# ---------------------------------------------------------------------- bit for bit
+@pytest.mark.parametrize("scenario", ["nominal", "early_hip_bias", "paper"])
+def test_aftc_rows_equal_single_controllers(scenario: str) -> None:
+    vec, singles, counts = run_pair("aftc", scenario, 3, 1800)
+    assert counts["switches"] >= 3          # the stance-switch logic ran on every copy
+    _assert_diagnostics(vec, singles)
+    if scenario == "early_hip_bias":
+        # The fault was detected and isolated: the FDI's masks were exercised.
+        assert np.all(np.isfinite(vec.diagnostics()["detection_time"]))
+        assert all(j is not None for j in vec.diagnostics()["isolated_joint"])
+        assert vec.friction.frozen.all()
+
+
+def test_pftc_rows_equal_single_controllers() -> None:
+    vec, singles, _ = run_pair("pftc", "paper", 3, 1500)
+    _assert_diagnostics(vec, singles)
+    assert _same(vec.lyapunov(), np.array([s.lyapunov() for s in singles]))
+
+
+def test_copies_out_of_step_and_autoreset() -> None:
+    """Copies reset at different times (a masked reset, then next-step autoreset when
+    each episode is truncated) keep the single controllers' bits."""
+    vec, singles, counts = run_pair("aftc", "early_hip_bias", 3, 1500, duration=0.9,
+                                    resets={250: [1], 400: [0, 2]})
+    assert counts["episodes"] >= 3
+    _assert_diagnostics(vec, singles)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("opts", [
+    {"accel_source": "difference", "velocity_source": "observer"},
+    {"accel_source": "model", "anti_windup": False},
+    {"observer_input": "acceleration", "switch_z": "torque", "fdi_isolation_s": 0.0},
+    {"observer_input": "acceleration", "switch_z": "keep"},
+    {"observer_injection": "momentum", "observer_discretisation": "semi_implicit",
+     "switch_z": "zero"},
+    {"observer_discretisation": "euler", "fault_estimator": "observer"},
+    {"friction_id_delay_s": 0.0, "compensate": False, "dead_zone": 0.01, "sigma": 0.5,
+     "integral_leak": 1.0, "friction_id": False},
+])
+def test_aftc_options_equal_single_controllers(opts: dict[str, Any]) -> None:
+    vec, singles, _ = run_pair("aftc", "early_hip_bias", 2, 1500, **opts)
+    _assert_diagnostics(vec, singles)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scenario", ["multi_fault", "knee_loe50", "ankle_stuck",
+                                      "encoder_dropout_hip"])
+def test_aftc_more_scenarios_equal_single_controllers(scenario: str) -> None:
+    vec, singles, _ = run_pair("aftc", scenario, 2, 2500, seed=11)
+    _assert_diagnostics(vec, singles)
+
+
+def test_one_copy() -> None:
+    vec, singles, _ = run_pair("aftc", "nominal", 1, 700)
+    _assert_diagnostics(vec, singles)
+
+
+# ---------------------------------------------------------------------- the parts
+def test_observer_copies_equal_single_observers() -> None:
+    rng = np.random.default_rng(0)
+    n, L = 4, rng.uniform(50.0, 300.0, N_JOINTS)
+    for disc in ("taylor", "euler", "semi_implicit"):
+        many = SuperTwistingObserver(L, 1e-3, disc, copies=n)
+        ones = [SuperTwistingObserver(L, 1e-3, disc) for _ in range(n)]
+        x0 = rng.normal(size=(n, N_JOINTS))
+        many.reset_rows(np.ones(n, dtype=bool), x0, 0.1 * x0)
+        for i, o in enumerate(ones):
+            o.reset(x0[i], 0.1 * x0[i])
+        for k in range(60):
+            a = rng.normal(size=(n, N_JOINTS, N_JOINTS))
+            m = a @ a.transpose(0, 2, 1) + 5.0 * np.eye(N_JOINTS)
+            m_inv = np.linalg.inv(m)
+            y, f = rng.normal(size=(n, N_JOINTS)), rng.normal(size=(n, N_JOINTS))
+            if k == 30:  # a restart of some copies (x2 and z kept on the others)
+                rows = np.array([True, False, True, False])
+                many.restart_rows(rows, y, z=2.0 * y)
+                for i in np.flatnonzero(rows):
+                    ones[i].restart(y[i], z=2.0 * y[i])
+            many.update(y, f, L * np.diagonal(m_inv, axis1=1, axis2=2), input_map=m_inv,
+                        input_rate=1.1 * L, output_map=m if k % 2 else None)
+            for i, o in enumerate(ones):
+                o.update(y[i], f[i], L * m_inv[i].diagonal(), input_map=m_inv[i],
+                         input_rate=1.1 * L, output_map=m[i] if k % 2 else None)
+            for attr in ("x1", "x2", "z", "acceleration"):
+                assert _same(getattr(many, attr),
+                             np.array([getattr(o, attr) for o in ones])), (disc, k, attr)
+
+
+def test_fault_detector_copies_equal_single_detectors() -> None:
+    """Own clocks, blanking, warm-up, dwell and both isolation rules, per copy."""
+    rng = np.random.default_rng(1)
+    thr = np.full(N_JOINTS, 5.0)
+    for iso in (0.0, 0.05):
+        n = 5
+        many = FaultDetectorVector(n, thr, 0.02, 0.1, 1e-3, 10.0, iso)
+        ones = [FaultDetector(thr, 0.02, 0.1, 1e-3, 10.0, iso) for _ in range(n)]
+        clock = np.array([0, 50, 120, 0, 300])
+        onset = np.array([200, 260, 400, 10_000, 350])
+        for k in range(600):
+            if k == 150:
+                many.reset_rows(np.array([False, True, False, False, False]))
+                ones[1].reset()
+                clock[1] = 0
+            t = clock * 1e-3
+            fault = rng.normal(0.0, 1.0, (n, N_JOINTS))
+            fault[:, 2] += np.where(k >= onset, 9.0, 0.0)
+            fault[:, 4] += np.where(k >= onset, 7.0, 0.0)
+            hold = (k % 97) < 5
+            many.update(fault, t, hold=np.full(n, hold))
+            for i, o in enumerate(ones):
+                o.update(fault[i], float(t[i]), hold=hold)
+            clock += 1
+            assert _same(many.residual, np.array([o.residual for o in ones]))
+            assert _same(many.flags, np.array([o.flags for o in ones]))
+            want = [np.nan if o.detection_time is None else o.detection_time for o in ones]
+            assert _same(many.detection_time, np.array(want))
+            assert list(many.isolated_joint) == [o.isolated_joint for o in ones]
+        assert np.isfinite(many.detection_time[[0, 2, 4]]).all()
+        assert np.isnan(many.detection_time[3])
+
+
+def test_friction_identifier_copies_equal_single_identifiers() -> None:
+    rng = np.random.default_rng(2)
+    for delay in (0.0, 0.01):
+        n = 4
+        many = FrictionIdentifierVector(n, 1e-3, 0.5, delay, 1.0, 2.0)
+        ones = [FrictionIdentifier(N_JOINTS, 1e-3, 0.5, delay, 1.0, 2.0) for _ in range(n)]
+        for k in range(400):
+            if k == 100:
+                many.reset_rows(np.array([False, False, True, False]))
+                ones[2].reset()
+            if k == 250:
+                many.freeze_rows(np.array([True, False, False, False]))
+                ones[0].freeze()
+            dq = rng.normal(0.0, 2.0, (n, N_JOINTS))
+            z = -0.5 * np.sign(dq) - 0.3 * dq + rng.normal(0.0, 0.2, (n, N_JOINTS))
+            valid = rng.random(n) > 0.1
+            many.update(dq, z, valid=valid)
+            for i, o in enumerate(ones):
+                o.update(dq[i], z[i], valid=bool(valid[i]))
+            assert _same(many.theta, np.array([o.theta for o in ones]))
+            assert _same(many.cov, np.array([o.cov for o in ones]))
+            assert _same(many.torque(dq), np.array([o.torque(dq[i]) for i, o in
+                                                    enumerate(ones)]))
+        # The fit recovers the friction it was fed (a consistency check of the RLS).
+        assert np.allclose(many.theta[1, :, 0], -0.5, atol=0.1)
+        assert np.allclose(many.theta[1, :, 1], -0.3, atol=0.05)
+
+
+# ---------------------------------------------------------------------- API
+def test_interface_shapes_and_reset_mask() -> None:
+    venv = gym.make_vec("ExoFault-v0", num_envs=3, scenario="nominal")
+    pol = controllers.make_vector("aftc", venv)
+    obs, _ = venv.reset(seed=0)
+    a, state = pol.predict(obs, state="s")
+    assert a.shape == (3, N_JOINTS) and a.dtype == np.float64 and state == "s"
+    assert np.all(np.abs(a) <= pol.torque_limits)
+    assert pol.time_s.shape == (3,) and np.all(pol.time_s == pol.dt)
+    assert np.all(pol.steps_since_switch == -1)
+    d = pol.diagnostics()
+    assert d["fault_torque_hat"].shape == (3, N_JOINTS)
+    assert d["friction_coef"].shape == (3, N_JOINTS, 2)
+    assert np.isnan(d["detection_time"]).all() and list(d["isolated_joint"]) == [None] * 3
+    pol.predict(obs)
+    pol.reset(mask=[False, True, False])
+    assert list(pol.step_count) == [2, 0, 2]
+    assert np.all(pol.last_action[1] == 0.0) and np.any(pol.last_action[0] != 0.0)
+    pol.reset()
+    assert np.all(pol.step_count == 0)
+    assert controllers.available_vector() == ("pftc", "aftc")
+    venv.close()
+
+
+def test_bad_input_names_the_parameter() -> None:
+    venv = gym.make_vec("ExoFault-v0", num_envs=2)
+    pol = controllers.make_vector("pftc", venv)
+    obs, _ = venv.reset(seed=0)
+    with pytest.raises(ValueError, match="obs must have shape"):
+        pol.predict(obs[:1])
+    with pytest.raises(ValueError, match="episode_start must hold 2"):
+        pol.predict(obs, episode_start=[True])
+    with pytest.raises(ValueError, match="mask must hold 2"):
+        pol.reset(mask=[True, False, True])
+    with pytest.raises(ValueError, match="no form over copies; allowed: pftc, aftc"):
+        controllers.make_vector("smc", venv)
+    with pytest.raises(ValueError, match="num_envs"):
+        controllers.make_vector("aftc", gym.make("ExoFault-v0"))
+    with pytest.raises(ValueError, match="unknown"):
+        controllers.make_vector("aftc", venv, no_such_gain=1.0)
+    venv.close()
