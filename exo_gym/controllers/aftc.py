@@ -289,7 +289,7 @@ class AFTC(PFTC):
         self._m_inv = np.eye(N_JOINTS)
         self._h = np.zeros(N_JOINTS)
         self.friction.reset()
-        self._fault_raw = np.zeros(N_JOINTS)
+        self._fault_raw: np.ndarray = np.zeros(N_JOINTS)
         self._cancelled = np.zeros(N_JOINTS)
         self._held = np.zeros(N_JOINTS)
         self._friction_hat = np.zeros(N_JOINTS)

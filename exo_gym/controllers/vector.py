@@ -28,6 +28,11 @@ stable-baselines3 recurrent policy); :meth:`VectorController.reset` with ``mask`
 the same outside ``predict``.
 """
 
+# The classes here subclass the single controllers and hold the same state with a
+# leading axis of copies (a step count per copy, detection times as an array), which
+# the single classes' scalar annotations do not describe.
+# mypy: disable-error-code="assignment,index,operator,arg-type,return-value"
+
 from __future__ import annotations
 
 from typing import Any, ClassVar
@@ -264,6 +269,8 @@ class AFTCVector(PFTCVector, AFTC):
     name = "aftc"
     Params: ClassVar[type[ParamsBase]] = AFTCParams
     params: AFTCParams
+    fdi: FaultDetectorVector
+    friction: FrictionIdentifierVector
 
     def _setup(self) -> None:
         AFTC._setup(self)
