@@ -572,7 +572,7 @@ class FrictionIdentifierVector(FrictionIdentifier):
         valid : ndarray of bool, shape (copies,)
             False for a copy's sample the fit must not use.
         """
-        act = ~self.frozen
+        act = np.logical_not(self.frozen)
         if not act.any():
             return
         valid = np.broadcast_to(np.asarray(valid, dtype=bool), (self.copies,))
