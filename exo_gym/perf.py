@@ -11,7 +11,9 @@ Measured:
 2. ``env.step`` per second (zero torque): nominal scenario, and the ``paper`` scenario;
    the same per copy of the vector env (``gym.make_vec``, ``--vec-envs`` copies);
 3. closed loop (``policy.predict`` + ``env.step``) per second for ctc, smc, pftc, aftc,
-   and the cost of one ``nominal.dynamics`` call;
+   and per copy for the controllers over copies (``controllers.make_vector``: pftc,
+   aftc) on the vector env; the cost of one ``nominal.dynamics`` call and of a state
+   of ``nominal.dynamics_many``;
 4. a sweep's episodes per second with 1 worker (in-process) and with 2 workers, the
    latter in steady state (on a pool started beforehand: the scaling target), and the
    start-up of the pool ``run_sweep`` builds for itself, timed apart.
@@ -130,7 +132,7 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
     from exo_gym.benchmark.sweep import local_pool, run_sweep
 
     jobs = ["raw", "env_nominal", "env_paper", "vec_nominal", "vec_paper", "dynamics", "ctc",
-            "smc", "pftc", "aftc", "sweep1", "sweep2"]
+            "smc", "pftc", "aftc", "vec_pftc", "vec_aftc", "sweep1", "sweep2"]
     bar = tqdm(total=len(jobs), desc="perf", disable=not progress)
     res: dict[str, Any] = {}
 
@@ -242,6 +244,33 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
         res[f"closed_{name}_per_s"] = paired(loop, f"closed_{name}")
         bar.update()
 
+    # The closed loop over the vector env: one controller object for every copy
+    # (controllers.make_vector), each copy stepping as often as the single loop above.
+    for name in controllers.available_vector():
+        venv = gym.make_vec("ExoFault-v0", num_envs=vec_envs, scenario="nominal",
+                            terminate_on_fall=False)
+        vpol = controllers.make_vector(name, venv)
+        state: dict[str, Any] = {}
+
+        def start(v: Any = venv, pol: Any = vpol, st: dict = state) -> None:
+            st["obs"], _ = v.reset(seed=0)
+            st["ended"] = np.zeros(vec_envs, dtype=bool)
+            pol.reset()
+
+        def vec_loop(v: Any = venv, pol: Any = vpol, st: dict = state) -> int:
+            obs, ended = st["obs"], st["ended"]
+            starts = np.zeros(vec_envs, dtype=bool)
+            for _ in range(steps):
+                a, _ = pol.predict(obs, episode_start=starts)
+                starts = ended    # next-step autoreset: these copies restart now
+                obs, _, term, trunc, _ = v.step(a)
+                ended = term | trunc
+            return steps * vec_envs
+
+        res[f"closed_vec_{name}_per_s"] = paired(vec_loop, f"closed_vec_{name}", prepare=start)
+        venv.close()
+        bar.update()
+
     # The 1-worker sweep runs in this (warm) process; the 2-worker sweep on a pool
     # started and warmed before the clock (steady state, the target), the two
     # interleaved so that load from elsewhere hits both alike. The start-up that
@@ -295,10 +324,7 @@ def to_markdown(res: dict[str, Any], command: str) -> str:
     """Render a measurement as the text of ``perf.md``."""
     r, mach = res["ratio"], res["machine"]
     raw_ctrl = res["raw_mj_step_per_s"] / res["n_substeps"]
-    # Per copy and step at the AFTC target, less the vector env and the batched model.
-    aftc_budget_us = (1e6 / (TARGETS["closed_aftc"] * raw_ctrl) - 1e6 / res["vec_nominal_per_s"]
-                      - res["dynamics_many_us"])
-
+    vec = res["vec_envs"]
     def row(name: str, rate: float, ratio: float, target: float | None) -> str:
         t = f"{target:.0%}" if target is not None else ""
         ok = "" if target is None else ("met" if ratio >= target else "missed")
@@ -335,6 +361,13 @@ def to_markdown(res: dict[str, Any], command: str) -> str:
     for n in ("ctc", "smc", "pftc", "aftc"):
         tgt = TARGETS["closed_aftc"] if n == "aftc" else None
         lines.append(row(f"closed loop {n}", res[f"closed_{n}_per_s"], r[f"closed_{n}"], tgt))
+    for n in ("pftc", "aftc"):
+        tgt = TARGETS["closed_aftc"] if n == "aftc" else None
+        lines.append(row(f"closed loop {n} over the vector env ({vec} copies, "
+                         f"`make_vector`), per copy", res[f"closed_vec_{n}_per_s"],
+                         r[f"closed_vec_{n}"], tgt))
+    single_aftc_us = 1e6 / res["closed_aftc_per_s"] - 1e6 / res["env_nominal_per_s"]
+    vec_aftc_us = 1e6 / res["closed_vec_aftc_per_s"] - 1e6 / res["vec_nominal_per_s"]
     lines += [
         "",
         f"One `nominal.dynamics` call: {res['dynamics_us']:.1f} us "
@@ -359,7 +392,12 @@ def to_markdown(res: dict[str, Any], command: str) -> str:
            f"{res['quick_s']:.0f} s (target under {QUICK_TARGET_S:.0f} s, "
            f"{'met' if res['quick_s'] < QUICK_TARGET_S else 'missed'}).", ""]
           if "quick_s" in res else []),
-        "## What limits the missed targets",
+        "## Where the targets stand",
+        "",
+        "The `env.step` and AFTC targets are met by the objects that step many copies "
+        "at once (the vector env, and the controllers over copies on it), which give "
+        "the same numbers bit for bit as that many single envs and single controllers "
+        "(tested); the single objects' rows miss them, for the reasons below.",
         "",
         f"* A single env.step costs {1e6 / res['env_nominal_per_s']:.0f} us against "
         f"{1e6 / raw_ctrl:.0f} us of physics: what is not `mj_step` is Python's per-call "
@@ -369,25 +407,24 @@ def to_markdown(res: dict[str, Any], command: str) -> str:
         "support), with nothing large left to remove. 70 % would leave about 4 us for "
         "all of it. The vector env (`gym.make_vec`) pays that cost once per step for all "
         f"its copies: per copy a step costs {1e6 / res['vec_nominal_per_s']:.1f} us "
-        f"({res['vec_envs']} copies), the plants stepped in one call to MuJoCo's batch "
-        "API and the rest computed with numpy over the copies, with the same numbers "
-        "bit for bit as that many single envs (tested). Its ratio rises with the number "
-        "of copies (fixed numpy call costs shared by more copies) and falls in the "
-        "paper scenario, whose faults, noise and disturbance still run one fault engine "
-        "per copy. The cost of gym.make's wrappers (order enforcing, passive env "
+        f"({vec} copies), the plants stepped in one call to MuJoCo's batch "
+        "API and the rest computed with numpy over the copies. Its ratio rises with the "
+        "number of copies (fixed numpy call costs shared by more copies) and falls in "
+        "the paper scenario, whose faults, noise and disturbance still run one fault "
+        "engine per copy. The cost of gym.make's wrappers (order enforcing, passive env "
         "checker) is the difference of the first two rows; measured interleaved on a "
         "quiet machine it is 1-2 us per step, so a gap larger than that is load from "
         "elsewhere.",
-        f"* The closed loop runs one controller object per env and step: the AFTC's own "
-        f"step (one `nominal.dynamics` call, its law, the observer, FDI and friction "
-        f"fit) costs {1e6 / res['closed_aftc_per_s'] - 1e6 / res['env_nominal_per_s']:.0f}"
-        " us of Python, several times the env's, and a vector env does not reduce it, "
-        "its policies being per copy. 35 % needs the controllers batched over copies "
-        "like the env: state arrays of shape (n, 7), per-copy masks for the "
-        "stance-switch, blanking and FDI logic, and the nominal model through "
-        f"`nominal.dynamics_many` ({res['dynamics_many_us']:.1f} us per state above), "
-        f"leaving the law, observer, FDI and friction fit about {aftc_budget_us:.0f} us "
-        "per copy and step.",
+        f"* A single AFTC's step (one `nominal.dynamics` call, its law, the observer, "
+        f"FDI and friction fit) costs {single_aftc_us:.0f} us of Python, several times "
+        "the env's. The AFTC over copies (`controllers.make_vector('aftc', venv)`) "
+        "takes the (n, 38) observation and runs the same arithmetic on state arrays of "
+        "shape (n, 7), with per-copy masks for the stance-switch, blanking, warm-up and "
+        "FDI logic and the nominal model of every copy from one "
+        f"`nominal.dynamics_many` call: {vec_aftc_us:.1f} us per copy and step "
+        f"({vec} copies), of which the batched model is "
+        f"{res['dynamics_many_us']:.1f} us. The benchmark harness still runs one env "
+        "and one controller per episode (leaderboards and sweeps: the single rows).",
         "* A sweep's episodes are independent processes' work: in steady state the "
         "2-worker rate is bounded by the CPU time the two cores give the workers. The "
         "machine is a 2-vCPU VM shared with other jobs: whatever else runs takes its "

@@ -71,3 +71,4 @@ def test_perf_times_the_same_quick_leaderboard_as_make_run() -> None:
         assert f"--policy {name} " in cmd + " "
     for model in sorted(root.glob("baselines/agents/*/model.zip")):
         assert f"sb3:{model.as_posix()}" in cmd
+
