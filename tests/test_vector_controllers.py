@@ -300,6 +300,10 @@ def test_bad_input_names_the_parameter() -> None:
         controllers.make_vector("smc", venv)
     with pytest.raises(ValueError, match="num_envs"):
         controllers.make_vector("aftc", gym.make("ExoFault-v0"))
+    sync = gym.make_vec("ExoFault-v0", num_envs=2, vectorization_mode="sync")
+    with pytest.raises(ValueError, match="ExoFaultVectorEnv"):
+        controllers.make_vector("aftc", sync)
+    sync.close()
     with pytest.raises(ValueError, match="unknown"):
         controllers.make_vector("aftc", venv, no_such_gain=1.0)
     venv.close()

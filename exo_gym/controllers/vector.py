@@ -98,6 +98,13 @@ class VectorController(Controller):
             raise ValueError(f"env must be a vector env with num_envs >= 1, got "
                              f"num_envs={n!r}: build the controller for one env with "
                              f"exo_gym.controllers.make")
+        base = getattr(env, "unwrapped", env)
+        if not all(hasattr(base, a) for a in ("nominal", "dt", "observation_structure")):
+            raise ValueError(
+                f"env must be gym.make_vec('ExoFault-v0', num_envs=n, ...) (ExoFaultVectorEnv), "
+                f"got {type(base).__name__}: on ground='contact' or with a render_mode "
+                "make_vec gives a SyncVectorEnv of single envs, whose copies each keep their "
+                "own nominal model; control those with exo_gym.controllers.make per env")
         self.num_envs = int(n)
         super().__init__(env, params)
 
