@@ -307,3 +307,32 @@ def test_bad_input_names_the_parameter() -> None:
     with pytest.raises(ValueError, match="unknown"):
         controllers.make_vector("aftc", venv, no_such_gain=1.0)
     venv.close()
+
+
+def test_a_diverged_copy_restarts_alone() -> None:
+    """A copy whose plant diverges ends (the env's flag), restarts on the next step and
+    is reset by ``episode_start``; the other copies keep the single controllers' bits."""
+    kw = {"scenario": "nominal", "duration": 2.0}
+    venv = gym.make_vec("ExoFault-v0", num_envs=3, **kw)
+    envs = [gym.make("ExoFault-v0", **kw).unwrapped for _ in (0, 2)]
+    vec = controllers.make_vector("aftc", venv)
+    singles = [controllers.make("aftc", e) for e in envs]
+    obs, _ = venv.reset(seed=5)
+    single_obs = [e.reset(seed=5 + i)[0] for i, e in zip((0, 2), envs, strict=True)]
+    starts = ended = np.zeros(3, dtype=bool)
+    for k in range(80):
+        if k == 20:
+            venv.unwrapped._banks[0].qvel[1] = 1e6
+        action, _ = vec.predict(obs, episode_start=starts)
+        for j, i in enumerate((0, 2)):
+            assert _same(action[i], singles[j].predict(single_obs[j])[0]), (k, i)
+        starts = ended
+        obs, _, term, trunc, info = venv.step(action)
+        single_obs = [e.step(action[i])[0] for i, e in zip((0, 2), envs, strict=True)]
+        if k == 20:
+            assert info["diverged"].tolist() == [False, True, False]
+        ended = term | trunc
+        if k == 22:
+            assert vec.step_count[1] == 1      # reset with the env's first observation
+    assert np.isfinite(vec.last_action).all()
+    venv.close()
