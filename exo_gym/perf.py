@@ -11,9 +11,9 @@ Measured:
 2. ``env.step`` per second (zero torque): nominal scenario, and the ``paper`` scenario;
    the same per copy of the vector env (``gym.make_vec``, ``--vec-envs`` copies);
 3. closed loop (``policy.predict`` + ``env.step``) per second for ctc, smc, pftc, aftc,
-   and per copy for the controllers over copies (``controllers.make_vector``: pftc,
-   aftc) on the vector env; the cost of one ``nominal.dynamics`` call and of a state
-   of ``nominal.dynamics_many``;
+   and per copy for the controllers over copies (``controllers.make_vector``: ctc,
+   smc, pftc, aftc) on the vector env; the cost of one ``nominal.dynamics`` call and
+   of a state of ``nominal.dynamics_many``;
 4. a sweep's episodes per second with 1 worker (in-process) and with 2 workers, the
    latter in steady state (on a pool started beforehand: the scaling target), and the
    start-up of the pool ``run_sweep`` builds for itself, timed apart.
@@ -132,7 +132,8 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
     from exo_gym.benchmark.sweep import local_pool, run_sweep
 
     jobs = ["raw", "env_nominal", "env_paper", "vec_nominal", "vec_paper", "dynamics", "ctc",
-            "smc", "pftc", "aftc", "vec_pftc", "vec_aftc", "sweep1", "sweep2"]
+            "smc", "pftc", "aftc", "vec_ctc", "vec_smc", "vec_pftc", "vec_aftc", "sweep1",
+            "sweep2"]
     bar = tqdm(total=len(jobs), desc="perf", disable=not progress)
     res: dict[str, Any] = {}
 
@@ -361,7 +362,7 @@ def to_markdown(res: dict[str, Any], command: str) -> str:
     for n in ("ctc", "smc", "pftc", "aftc"):
         tgt = TARGETS["closed_aftc"] if n == "aftc" else None
         lines.append(row(f"closed loop {n}", res[f"closed_{n}_per_s"], r[f"closed_{n}"], tgt))
-    for n in ("pftc", "aftc"):
+    for n in ("ctc", "smc", "pftc", "aftc"):
         tgt = TARGETS["closed_aftc"] if n == "aftc" else None
         lines.append(row(f"closed loop {n} over the vector env ({vec} copies, "
                          f"`make_vector`), per copy", res[f"closed_vec_{n}_per_s"],

@@ -131,6 +131,13 @@ def test_pftc_rows_equal_single_controllers() -> None:
     assert _same(vec.lyapunov(), np.array([s.lyapunov() for s in singles]))
 
 
+@pytest.mark.parametrize(("name", "opts"), [("ctc", {}), ("smc", {}), ("smc", {"phi": 0.2})])
+def test_ctc_and_smc_rows_equal_single_controllers(name: str, opts: dict[str, Any]) -> None:
+    vec, singles, counts = run_pair(name, "paper", 3, 1200, **opts)
+    assert counts["switches"] >= 3
+    _assert_diagnostics(vec, singles)
+
+
 def test_copies_out_of_step_and_autoreset() -> None:
     """Copies reset at different times (a masked reset, then next-step autoreset when
     each episode is truncated) keep the single controllers' bits."""
@@ -282,7 +289,7 @@ def test_interface_shapes_and_reset_mask() -> None:
     assert np.all(pol.last_action[1] == 0.0) and np.any(pol.last_action[0] != 0.0)
     pol.reset()
     assert np.all(pol.step_count == 0)
-    assert controllers.available_vector() == ("pftc", "aftc")
+    assert controllers.available_vector() == ("ctc", "smc", "pftc", "aftc")
     venv.close()
 
 
@@ -296,8 +303,8 @@ def test_bad_input_names_the_parameter() -> None:
         pol.predict(obs, episode_start=[True])
     with pytest.raises(ValueError, match="mask must hold 2"):
         pol.reset(mask=[True, False, True])
-    with pytest.raises(ValueError, match="no form over copies; allowed: pftc, aftc"):
-        controllers.make_vector("smc", venv)
+    with pytest.raises(ValueError, match="no form over copies; allowed: ctc, smc, pftc, aftc"):
+        controllers.make_vector("aftc_oracle", venv)
     with pytest.raises(ValueError, match="num_envs"):
         controllers.make_vector("aftc", gym.make("ExoFault-v0"))
     sync = gym.make_vec("ExoFault-v0", num_envs=2, vectorization_mode="sync")

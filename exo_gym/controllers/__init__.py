@@ -173,7 +173,8 @@ def make_vector(name: str, env: Any, *, params_path: str | Path | bool | None = 
     Parameters
     ----------
     name : str
-        One of :func:`available_vector` (``"pftc"``, ``"aftc"``).
+        One of :func:`available_vector` (``"ctc"``, ``"smc"``, ``"pftc"``, ``"aftc"``;
+        the oracles, which read ``info``, have no form over copies).
     env : gymnasium.vector.VectorEnv
         ``gym.make_vec("ExoFault-v0", num_envs=n, ...)`` (reads ``num_envs``,
         ``unwrapped.nominal``, ``.dt``, ``.observation_structure``).

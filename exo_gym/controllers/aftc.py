@@ -310,7 +310,7 @@ class AFTC(PFTC):
             for o in self._observers():
                 o.restart(meas.q, meas.dq)
         dq = self.observer.x2 if p.velocity_source == "observer" else meas.dq
-        m, h = self.nominal.dynamics(meas.q, dq, meas.stance)
+        m, h = self._model(meas.q, dq, meas.stance)
         # One inversion per step serves f = M^-1 (tau - h), the observers' input map and
         # the blanked S3 acceleration.
         m_inv = inv(m)

@@ -196,6 +196,12 @@ class Controller:
         return Measurement(q=obs[s["q"]], dq=obs[s["dq"]], q_ref=obs[s["q_ref"]],
                            dq_ref=obs[s["dq_ref"]], ddq_ref=obs[s["ddq_ref"]], stance=stance)
 
+    def _model(self, q: np.ndarray, dq: np.ndarray,
+               stance: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Nominal M^ (kg m^2, (7, 7)) and h^ (N m, (7,)) at a state (rad, rad/s) with the
+        ``stance`` foot pinned: ``nominal.dynamics``."""
+        return self.nominal.dynamics(q, dq, stance)
+
     def _setup(self) -> None:
         """Precompute constant arrays from ``self.params`` (once, at construction)."""
 

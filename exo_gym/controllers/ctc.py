@@ -15,6 +15,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from exo_gym.controllers.base import Controller, Measurement
+from exo_gym.controllers.linalg import matvec
 from exo_gym.controllers.params import ParamsBase, SearchDim, document, spec
 
 
@@ -58,8 +59,8 @@ class CTC(Controller):
         e = meas.q - meas.q_ref
         de = meas.dq - meas.dq_ref
         self._e = e
-        m, h = self.nominal.dynamics(meas.q, meas.dq, meas.stance)
-        return m @ (meas.ddq_ref - self.kd * de - self.kp * e) + h
+        m, h = self._model(meas.q, meas.dq, meas.stance)
+        return matvec(m, meas.ddq_ref - self.kd * de - self.kp * e) + h
 
     def diagnostics(self) -> dict[str, Any]:
         """``e``: tracking error (rad, (7,)) of the last step."""

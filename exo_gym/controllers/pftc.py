@@ -280,7 +280,7 @@ class PFTC(Controller):
         return ddq_cmd, v2, s3 - alpha2, s2
 
     def _control(self, meas: Measurement) -> np.ndarray:
-        m, h = self.nominal.dynamics(meas.q, meas.dq, meas.stance)
+        m, h = self._model(meas.q, meas.dq, meas.stance)
         acc = self._acceleration(meas, m, h, meas.dq)
         return self._sliding_torque(meas, meas.dq, acc, m, h)
 

@@ -20,6 +20,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from exo_gym.controllers.base import Controller, Measurement
+from exo_gym.controllers.linalg import matvec
 from exo_gym.controllers.params import ParamsBase, SearchDim, document, spec
 from exo_gym.joints import N_JOINTS
 
@@ -75,8 +76,8 @@ class SMC(Controller):
         de = meas.dq - meas.dq_ref
         s = de + self.lam * e
         self._s = s
-        m, h = self.nominal.dynamics(meas.q, meas.dq, meas.stance)
-        return m @ (meas.ddq_ref - self.lam * de) + h - self.k * self._switch(s)
+        m, h = self._model(meas.q, meas.dq, meas.stance)
+        return matvec(m, meas.ddq_ref - self.lam * de) + h - self.k * self._switch(s)
 
     def diagnostics(self) -> dict[str, Any]:
         """``s``: sliding variable (rad/s, (7,)) of the last step."""

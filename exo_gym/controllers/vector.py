@@ -1,7 +1,7 @@
 """Controllers over the copies of a vector env: one object, state arrays of shape (n, 7).
 
-``make_vector(name, venv)`` (``exo_gym.controllers.make_vector``) builds the PFTC or the
-AFTC for the ``n`` copies of ``gym.make_vec("ExoFault-v0", num_envs=n)``. One
+``make_vector(name, venv)`` (``exo_gym.controllers.make_vector``) builds the CTC, the
+SMC, the PFTC or the AFTC for the ``n`` copies of ``gym.make_vec("ExoFault-v0", num_envs=n)``. One
 ``predict`` takes the (n, 38) observation and returns the (n, 7) torques; the nominal
 model of every copy comes from one batched call (``nominal.dynamics_many``) and the law,
 the observers, the friction fit and the FDI run with numpy over the copies.
@@ -41,12 +41,14 @@ import numpy as np
 
 from exo_gym.controllers.aftc import AFTC, AFTCParams
 from exo_gym.controllers.base import Controller
+from exo_gym.controllers.ctc import CTC, CTCParams
 from exo_gym.controllers.fdi import FaultDetector
 from exo_gym.controllers.friction import FrictionIdentifier, rls_step
 from exo_gym.controllers.linalg import diagonal, inv, matvec, solve
 from exo_gym.controllers.observer import SuperTwistingObserver
 from exo_gym.controllers.params import ParamsBase
 from exo_gym.controllers.pftc import PFTC, PFTCParams
+from exo_gym.controllers.smc import SMC, SMCParams
 from exo_gym.joints import JOINT_NAMES, N_JOINTS
 
 _NEVER = np.iinfo(np.int64).max // 4
@@ -194,6 +196,11 @@ class VectorController(Controller):
         return np.where(self._switch_step >= 0, self.step_count - self._switch_step, -1)
 
     # ------------------------------------------------------------------ helpers
+    def _model(self, q: np.ndarray, dq: np.ndarray,
+               stance: Any) -> tuple[np.ndarray, np.ndarray]:
+        """M^ (n, 7, 7) and h^ (n, 7) of every copy: one ``nominal.dynamics_many`` call."""
+        return self.nominal.dynamics_many(q, dq, stance)
+
     def _since(self) -> np.ndarray:
         """:attr:`steps_since_switch` with a large count where there was no switch."""
         return np.where(self._switch_step >= 0, self.step_count - self._switch_step, _NEVER)
@@ -217,6 +224,34 @@ def _put(a: np.ndarray, rows: np.ndarray, value: Any) -> np.ndarray:
     return out
 
 
+class CTCVector(VectorController, CTC):
+    """The computed-torque PD over the copies of a vector env (``make_vector("ctc", venv)``)."""
+
+    name = "ctc"
+    Params: ClassVar[type[ParamsBase]] = CTCParams
+    params: CTCParams
+
+    def _reset_state(self) -> None:
+        self._e = np.zeros((self.num_envs, N_JOINTS))
+
+    def _reset_rows(self, rows: np.ndarray) -> None:
+        self._e = _put(self._e, rows, 0.0)
+
+
+class SMCVector(VectorController, SMC):
+    """The conventional SMC over the copies of a vector env (``make_vector("smc", venv)``)."""
+
+    name = "smc"
+    Params: ClassVar[type[ParamsBase]] = SMCParams
+    params: SMCParams
+
+    def _reset_state(self) -> None:
+        self._s = np.zeros((self.num_envs, N_JOINTS))
+
+    def _reset_rows(self, rows: np.ndarray) -> None:
+        self._s = _put(self._s, rows, 0.0)
+
+
 class PFTCVector(VectorController, PFTC):
     """The PFTC over the copies of a vector env (``make_vector("pftc", venv)``)."""
 
@@ -238,11 +273,6 @@ class PFTCVector(VectorController, PFTC):
             setattr(self, name, _put(getattr(self, name), rows, 0.0))
         self.a_hat = _put(self.a_hat, rows, self._a_hat0)
         self._has_prev[rows] = False
-
-    def _control(self, meas: Any) -> np.ndarray:
-        m, h = self.nominal.dynamics_many(meas.q, meas.dq, meas.stance)
-        acc = self._acceleration(meas, m, h, meas.dq)
-        return self._sliding_torque(meas, meas.dq, acc, m, h)
 
     def _acceleration(self, meas: Any, m: np.ndarray, h: np.ndarray,
                       dq: np.ndarray) -> np.ndarray:
@@ -336,7 +366,7 @@ class AFTCVector(PFTCVector, AFTC):
             for o in self._observers():
                 o.restart_rows(after, meas.q, meas.dq)
         dq = self.observer.x2 if p.velocity_source == "observer" else meas.dq
-        m, h = self.nominal.dynamics_many(meas.q, dq, meas.stance)
+        m, h = self._model(meas.q, dq, meas.stance)
         m_inv = inv(m)
         switched = since == 0
         if switched.any():
@@ -619,6 +649,6 @@ class FrictionIdentifierVector(FrictionIdentifier):
                          np.stack([self._p01, self._p11], -1)], -2)
 
 
-VECTOR_CONTROLLERS: dict[str, type[VectorController]] = {"pftc": PFTCVector,
-                                                         "aftc": AFTCVector}
+VECTOR_CONTROLLERS: dict[str, type[VectorController]] = {
+    "ctc": CTCVector, "smc": SMCVector, "pftc": PFTCVector, "aftc": AFTCVector}
 """Controllers with a form over copies, by name."""
