@@ -38,6 +38,8 @@ from typing import Any
 import numpy as np
 
 TARGETS = {"env_nominal": 0.70, "closed_aftc": 0.35, "sweep_scaling": 1.8}
+VEC_CHUNKS = 8
+"""Runs per repeat of a vector-env measurement (each ``steps / VEC_CHUNKS`` steps)."""
 QUICK_TARGET_S = 120.0
 """``make run`` (the quick leaderboard) target: under 2 minutes."""
 
@@ -142,8 +144,8 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
     n_sub = env.config.n_substeps
     m, d = env.physics.model, env.physics.data
 
-    def raw() -> int:
-        n = steps * n_sub
+    def raw(control_steps: int = steps) -> int:
+        n = control_steps * n_sub
         for _ in range(n):
             mujoco.mj_step(m, d)
         return n
@@ -153,13 +155,20 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
     raw_runs: list[float] = []
     paired_ratio: dict[str, float] = {}
 
-    def paired(fn: Callable[[], int], key: str,
-               prepare: Callable[[], Any] | None = None) -> float:
+    def paired(fn: Callable[[], int], key: str, prepare: Callable[[], Any] | None = None,
+               chunks: int = 1, raw_steps: int = steps) -> float:
+        # chunks > 1: ``fn`` runs a ``chunks``-th of the steps per call, continuing from
+        # where the last call stopped (``prepare`` runs once), and the median is over
+        # more pairs. raw_steps: control steps of the raw partner run (as many as the
+        # run it is paired with, so that both last about as long).
         rates, ratios = [], []
-        for _ in range(repeats):
-            if prepare is not None:
+        partner = functools.partial(raw, raw_steps)
+        if prepare is not None and chunks > 1:
+            prepare()
+        for _ in range(repeats * chunks):
+            if prepare is not None and chunks == 1:
                 prepare()
-            r_raw = _median_rate(raw, 1)
+            r_raw = _median_rate(partner, 1)
             r = _median_rate(fn, 1)
             raw_runs.append(r_raw)
             rates.append(r)
@@ -188,20 +197,23 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
     wrapped = gym.make("ExoFault-v0", scenario="nominal", terminate_on_fall=False)
     res["env_nominal_wrapped_per_s"] = paired(env_loop(wrapped), "env_nominal_wrapped")
 
-    # The vector env: each copy steps as often as the single env above; the reset of
-    # all copies happens before the clock (for one env it is one call in 2000 steps).
+    # The vector env: each copy steps as often as the single env above, in VEC_CHUNKS
+    # runs that continue one another (a run of all copies lasts about as long as a raw
+    # run then); the reset of all copies happens before the clock.
+    chunk = max(10, steps // VEC_CHUNKS)
     for key, scen in (("vec_nominal", "nominal"), ("vec_paper", "paper")):
         venv = gym.make_vec("ExoFault-v0", num_envs=vec_envs, scenario=scen,
                             terminate_on_fall=False)
         zeros = np.zeros((vec_envs, 7))
 
         def vec_run(v: Any = venv, z: np.ndarray = zeros) -> int:
-            for _ in range(steps):
+            for _ in range(chunk):
                 v.step(z)
-            return steps * vec_envs
+            return chunk * vec_envs
 
-        res[f"{key}_per_s"] = paired(vec_run, key,
-                                     prepare=functools.partial(venv.reset, seed=0))
+        res[f"{key}_per_s"] = paired(vec_run, key, chunks=VEC_CHUNKS,
+                                     prepare=functools.partial(venv.reset, seed=0),
+                                     raw_steps=chunk * vec_envs)
         venv.close()
         bar.update()
     res["vec_envs"] = vec_envs
@@ -256,19 +268,28 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
         def start(v: Any = venv, pol: Any = vpol, st: dict = state) -> None:
             st["obs"], _ = v.reset(seed=0)
             st["ended"] = np.zeros(vec_envs, dtype=bool)
+            st["starts"] = np.zeros(vec_envs, dtype=bool)
+            st["policy_us"] = []
             pol.reset()
 
         def vec_loop(v: Any = venv, pol: Any = vpol, st: dict = state) -> int:
-            obs, ended = st["obs"], st["ended"]
-            starts = np.zeros(vec_envs, dtype=bool)
-            for _ in range(steps):
+            obs, ended, starts = st["obs"], st["ended"], st["starts"]
+            in_policy = 0.0
+            for _ in range(chunk):
+                t0 = time.perf_counter()
                 a, _ = pol.predict(obs, episode_start=starts)
+                in_policy += time.perf_counter() - t0
                 starts = ended    # next-step autoreset: these copies restart now
                 obs, _, term, trunc, _ = v.step(a)
                 ended = term | trunc
-            return steps * vec_envs
+            st["obs"], st["ended"], st["starts"] = obs, ended, starts
+            st["policy_us"].append(1e6 * in_policy / (chunk * vec_envs))
+            return chunk * vec_envs
 
-        res[f"closed_vec_{name}_per_s"] = paired(vec_loop, f"closed_vec_{name}", prepare=start)
+        res[f"closed_vec_{name}_per_s"] = paired(vec_loop, f"closed_vec_{name}",
+                                                 prepare=start, chunks=VEC_CHUNKS,
+                                                 raw_steps=chunk * vec_envs)
+        res[f"closed_vec_{name}_policy_us"] = float(statistics.median(state["policy_us"]))
         venv.close()
         bar.update()
 
@@ -345,7 +366,9 @@ def to_markdown(res: dict[str, Any], command: str) -> str:
         "control steps/s, the reference for the ratios below. Rates are medians of "
         "repeated runs; each run is paired with a raw-physics run just before it and a "
         "ratio is the median of the pairs' ratios, so a burst of load from elsewhere "
-        "moves both sides of a pair.",
+        "moves both sides of a pair. A vector-env measurement splits each repeat into "
+        f"{VEC_CHUNKS} runs that continue one another, each paired with a raw run of as "
+        "many control steps as its copies make together.",
         "",
         "| measurement | per second | ratio to raw physics | target | |",
         "|---|---:|---:|---:|---|",
@@ -368,7 +391,7 @@ def to_markdown(res: dict[str, Any], command: str) -> str:
                          f"`make_vector`), per copy", res[f"closed_vec_{n}_per_s"],
                          r[f"closed_vec_{n}"], tgt))
     single_aftc_us = 1e6 / res["closed_aftc_per_s"] - 1e6 / res["env_nominal_per_s"]
-    vec_aftc_us = 1e6 / res["closed_vec_aftc_per_s"] - 1e6 / res["vec_nominal_per_s"]
+    vec_aftc_us = res["closed_vec_aftc_policy_us"]
     lines += [
         "",
         f"One `nominal.dynamics` call: {res['dynamics_us']:.1f} us "
@@ -422,9 +445,9 @@ def to_markdown(res: dict[str, Any], command: str) -> str:
         "takes the (n, 38) observation and runs the same arithmetic on state arrays of "
         "shape (n, 7), with per-copy masks for the stance-switch, blanking, warm-up and "
         "FDI logic and the nominal model of every copy from one "
-        f"`nominal.dynamics_many` call: {vec_aftc_us:.1f} us per copy and step "
-        f"({vec} copies), of which the batched model is "
-        f"{res['dynamics_many_us']:.1f} us. The benchmark harness still runs one env "
+        f"`nominal.dynamics_many` call: its `predict` takes {vec_aftc_us:.1f} us per "
+        f"copy and step ({vec} copies; the batched model alone "
+        f"{res['dynamics_many_us']:.1f} us per state). The benchmark harness still runs one env "
         "and one controller per episode (leaderboards and sweeps: the single rows).",
         "* A sweep's episodes are independent processes' work: in steady state the "
         "2-worker rate is bounded by the CPU time the two cores give the workers. The "
