@@ -214,6 +214,19 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
         res[f"{key}_per_s"] = paired(vec_run, key, chunks=VEC_CHUNKS,
                                      prepare=functools.partial(venv.reset, seed=0),
                                      raw_steps=chunk * vec_envs)
+        if key == "vec_nominal":
+            # The plants alone: MuJoCo's batch step of every copy (the right-stance bank,
+            # which holds every copy after a reset), the floor of a vector-env step.
+            plants = venv.unwrapped._banks[0].batch  # type: ignore[attr-defined]
+
+            def plant_run(b: Any = plants) -> int:
+                for _ in range(chunk):
+                    b.step(n_sub)
+                return chunk * vec_envs
+
+            res["vec_physics_per_s"] = paired(plant_run, "vec_physics", chunks=VEC_CHUNKS,
+                                              prepare=functools.partial(venv.reset, seed=0),
+                                              raw_steps=chunk * vec_envs)
         venv.close()
         bar.update()
     res["vec_envs"] = vec_envs
@@ -342,6 +355,23 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
     return res
 
 
+def _standing(res: dict[str, Any]) -> str:
+    """One paragraph: which of the env.step and AFTC targets this run met, and by what."""
+    r, vec = res["ratio"], res["vec_envs"]
+    parts = []
+    for what, single, many, tgt in (
+            ("`env.step`", "env_nominal", "vec_nominal", TARGETS["env_nominal"]),
+            ("AFTC closed-loop", "closed_aftc", "closed_vec_aftc", TARGETS["closed_aftc"])):
+        verdict = "met" if r[many] >= tgt else "missed"
+        parts.append(f"the {what} target ({tgt:.0%}) is {verdict} per copy over {vec} "
+                     f"copies ({r[many]:.1%}) and "
+                     f"{'met' if r[single] >= tgt else 'missed'} by the single object "
+                     f"({r[single]:.1%})")
+    return ("In this run " + "; ".join(parts) + ". The objects over copies (the vector "
+            "env, the controllers over copies on it) give the same numbers bit for bit as "
+            "that many single envs and single controllers (tested). What limits each:")
+
+
 def to_markdown(res: dict[str, Any], command: str) -> str:
     """Render a measurement as the text of ``perf.md``."""
     r, mach = res["ratio"], res["machine"]
@@ -418,10 +448,7 @@ def to_markdown(res: dict[str, Any], command: str) -> str:
           if "quick_s" in res else []),
         "## Where the targets stand",
         "",
-        "The `env.step` and AFTC targets are met by the objects that step many copies "
-        "at once (the vector env, and the controllers over copies on it), which give "
-        "the same numbers bit for bit as that many single envs and single controllers "
-        "(tested); the single objects' rows miss them, for the reasons below.",
+        _standing(res),
         "",
         f"* A single env.step costs {1e6 / res['env_nominal_per_s']:.0f} us against "
         f"{1e6 / raw_ctrl:.0f} us of physics: what is not `mj_step` is Python's per-call "
@@ -432,7 +459,10 @@ def to_markdown(res: dict[str, Any], command: str) -> str:
         "all of it. The vector env (`gym.make_vec`) pays that cost once per step for all "
         f"its copies: per copy a step costs {1e6 / res['vec_nominal_per_s']:.1f} us "
         f"({vec} copies), the plants stepped in one call to MuJoCo's batch "
-        "API and the rest computed with numpy over the copies. Its ratio rises with the "
+        "API and the rest computed with numpy over the copies. The batch step of the "
+        f"plants alone runs at {r['vec_physics']:.1%} of raw stepping "
+        f"({1e6 / res['vec_physics_per_s']:.1f} us per copy), the floor under the "
+        "vector env's ratio. Its ratio rises with the "
         "number of copies (fixed numpy call costs shared by more copies) and falls in "
         "the paper scenario, whose faults, noise and disturbance still run one fault "
         "engine per copy. The cost of gym.make's wrappers (order enforcing, passive env "
