@@ -355,41 +355,59 @@ class AFTC(PFTC):
 
     def _on_switch(self, meas: Measurement, m_new: np.ndarray) -> None:
         """The stance flag changed: new model; restart x1^, set z^ (``switch_z``)."""
-        mode = self.params.switch_z
         for o in self._observers():
-            torque_units = self._torque_input or o is not self.observer
-            if mode == "zero":
-                z = np.zeros_like(o.z)
-            elif (mode == "torque") == torque_units:
-                z = o.z                                    # already in the kept units
-            elif mode == "torque":
-                z = solve(m_new, matvec(self._m, o.z))  # acceleration form, keep M^ z^
-            else:
-                z = matvec(m_new, matvec(self._m_inv, o.z))  # torque form, keep M^-1 z^
-            o.restart(meas.q, z=z)
+            o.restart(meas.q, z=self._switch_z(o, m_new))
 
-    def _after_clip(self, meas: Measurement, tau_raw: np.ndarray,
-                    tau_applied: np.ndarray) -> None:
-        self._integrate(tau_raw)
+    def _switch_z(self, o: SuperTwistingObserver, m_new: np.ndarray) -> np.ndarray:
+        """z^ of observer ``o`` after a stance switch to the model inertia ``m_new``
+        (``switch_z``): zero, kept as it is, or converted to keep its torque (M^ z^) or its
+        acceleration (M^-1 z^) across the change of model; one copy or a stack alike."""
+        mode = self.params.switch_z
+        torque_units = self._torque_input or o is not self.observer
+        if mode == "zero":
+            return np.zeros_like(o.z)
+        if (mode == "torque") == torque_units:
+            return o.z                                    # already in the kept units
+        if mode == "torque":
+            return solve(m_new, matvec(self._m, o.z))  # acceleration form, keep M^ z^
+        return matvec(m_new, matvec(self._m_inv, o.z))  # torque form, keep M^-1 z^
+
+    def _update_observer(self, q: np.ndarray, tau_applied: np.ndarray) -> np.ndarray:
+        """Advance the control observer on the measured ``q`` (rad) after the torque
+        ``tau_applied`` (N m) with this step's model; returns the model acceleration
+        f = M^-1 (tau - h) (rad/s^2) the observers take. Shapes (7,) or (n, 7)."""
         m, h, m_inv = self._m, self._h, self._m_inv
         f = matvec(m_inv, self._model_input(tau_applied) - h)
         obs = self.observer
         if self._momentum:
-            obs.update(meas.q, f, input_map=m_inv, input_rate=self._a3_tau, output_map=m)
+            obs.update(q, f, input_map=m_inv, input_rate=self._a3_tau, output_map=m)
         elif self._torque_input:
-            obs.update(meas.q, f, self._l_tau * diagonal(m_inv), input_map=m_inv,
+            obs.update(q, f, self._l_tau * diagonal(m_inv), input_map=m_inv,
                        input_rate=self._a3_tau)
         else:
-            obs.update(meas.q, f, self._l_tau / diagonal(m))
+            obs.update(q, f, self._l_tau / diagonal(m))
+        return f
+
+    def _update_estimator(self, q: np.ndarray, f: np.ndarray) -> np.ndarray:
+        """Advance the separate fault estimator, if any, on ``q`` and ``f`` (as for
+        :meth:`_update_observer`); returns the estimator's unknown torque (N m)."""
+        m = self._m
+        if self._separate:
+            self.estimator.update(q, f, input_map=self._m_inv, input_rate=self._a3_tau,
+                                  output_map=m)
+        z = self.estimator.z
+        return z.copy() if self._estimate_in_torque else matvec(m, z)
+
+    def _after_clip(self, meas: Measurement, tau_raw: np.ndarray,
+                    tau_applied: np.ndarray) -> None:
+        self._integrate(tau_raw)
+        m = self._m
+        f = self._update_observer(meas.q, tau_applied)
         if not self._blank:
             # Low-passed like the FDI residual; held while blanked (switch_blank_s).
             gamma = self._held_gamma if self.step_count > 0 else 1.0
             self._held = self._held + gamma * (self._torque_estimate(m) - self._held)
-        if self._separate:
-            self.estimator.update(meas.q, f, input_map=m_inv, input_rate=self._a3_tau,
-                                  output_map=m)
-        z = self.estimator.z
-        self._fault_raw = z.copy() if self._estimate_in_torque else matvec(m, z)
+        self._fault_raw = self._update_estimator(meas.q, f)
         fault = self._fault_raw
         if self.params.friction_id:
             fr = self.friction

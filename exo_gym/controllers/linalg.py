@@ -43,3 +43,26 @@ def solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def diagonal(a: np.ndarray) -> np.ndarray:
     """Diagonal of a square matrix, or of each matrix of a stack: shape (..., n)."""
     return np.diagonal(a, axis1=-2, axis2=-1)
+
+
+def with_rows(a: np.ndarray, rows: np.ndarray, value: np.ndarray | float) -> np.ndarray:
+    """A copy of the stack ``a`` with ``a[rows] = value``, ``a`` itself untouched (state
+    arrays may be shared between holders).
+
+    Parameters
+    ----------
+    a : ndarray, shape (n, ...)
+        Per-copy values.
+    rows : ndarray of bool, shape (n,)
+        The copies to set.
+    value : ndarray or float
+        What those rows take (broadcast to ``a[rows]``).
+
+    Returns
+    -------
+    ndarray
+        A new array of ``a``'s shape and dtype.
+    """
+    out = np.array(a, copy=True)
+    out[rows] = value
+    return out

@@ -50,7 +50,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from exo_gym.controllers.linalg import matvec
+from exo_gym.controllers.linalg import matvec, with_rows
 
 DISCRETISATIONS: tuple[str, ...] = ("taylor", "euler", "semi_implicit")
 
@@ -125,19 +125,19 @@ class SuperTwistingObserver:
         """:meth:`reset` of the copies ``rows`` (bool, shape (copies,)) to the rows of a
         measured position x1 (rad) and velocity x2 (rad/s), both (copies, n)."""
         # Written into copies: a state array may be shared with another attribute.
-        self.x1, self.x2 = _put(self.x1, rows, x1[rows]), _put(self.x2, rows, x2[rows])
-        self.z, self.f_last = _put(self.z, rows, 0.0), _put(self.f_last, rows, 0.0)
-        self._bz = _put(self._bz, rows, 0.0)
+        self.x1, self.x2 = with_rows(self.x1, rows, x1[rows]), with_rows(self.x2, rows, x2[rows])
+        self.z, self.f_last = with_rows(self.z, rows, 0.0), with_rows(self.f_last, rows, 0.0)
+        self._bz = with_rows(self._bz, rows, 0.0)
 
     def restart_rows(self, rows: np.ndarray, x1: np.ndarray, x2: np.ndarray | None = None,
                      z: np.ndarray | None = None) -> None:
         """:meth:`restart` of the copies ``rows`` (bool, shape (copies,)) from the rows
         of x1 (rad), x2 (rad/s) and z (input units), each (copies, n) or None."""
-        self.x1 = _put(self.x1, rows, x1[rows])
+        self.x1 = with_rows(self.x1, rows, x1[rows])
         if x2 is not None:
-            self.x2 = _put(self.x2, rows, x2[rows])
+            self.x2 = with_rows(self.x2, rows, x2[rows])
         if z is not None:
-            self.z = _put(self.z, rows, z[rows])
+            self.z = with_rows(self.z, rows, z[rows])
 
     def restart(self, x1: np.ndarray, x2: np.ndarray | None = None,
                 z: np.ndarray | None = None) -> None:
@@ -241,9 +241,3 @@ class SuperTwistingObserver:
         self.f_last = np.array(f, dtype=float)
         self._bz = bz
 
-
-def _put(a: np.ndarray, rows: np.ndarray, value: np.ndarray | float) -> np.ndarray:
-    """A copy of ``a`` with ``a[rows] = value``."""
-    out = a.copy()
-    out[rows] = value
-    return out

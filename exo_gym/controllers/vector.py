@@ -44,7 +44,7 @@ from exo_gym.controllers.base import Controller
 from exo_gym.controllers.ctc import CTC, CTCParams
 from exo_gym.controllers.fdi import FaultDetector
 from exo_gym.controllers.friction import FrictionIdentifier, rls_step
-from exo_gym.controllers.linalg import diagonal, inv, matvec, solve
+from exo_gym.controllers.linalg import inv, matvec, solve, with_rows
 from exo_gym.controllers.observer import SuperTwistingObserver
 from exo_gym.controllers.params import ParamsBase
 from exo_gym.controllers.pftc import PFTC, PFTCParams
@@ -217,12 +217,6 @@ class VectorController(Controller):
         raise NotImplementedError
 
 
-def _put(a: np.ndarray, rows: np.ndarray, value: Any) -> np.ndarray:
-    """A copy of ``a`` with ``a[rows] = value`` (state arrays may be shared)."""
-    out = np.array(a, copy=True)
-    out[rows] = value
-    return out
-
 
 class CTCVector(VectorController, CTC):
     """The computed-torque PD over the copies of a vector env (``make_vector("ctc", venv)``)."""
@@ -235,7 +229,7 @@ class CTCVector(VectorController, CTC):
         self._e = np.zeros((self.num_envs, N_JOINTS))
 
     def _reset_rows(self, rows: np.ndarray) -> None:
-        self._e = _put(self._e, rows, 0.0)
+        self._e = with_rows(self._e, rows, 0.0)
 
 
 class SMCVector(VectorController, SMC):
@@ -249,7 +243,7 @@ class SMCVector(VectorController, SMC):
         self._s = np.zeros((self.num_envs, N_JOINTS))
 
     def _reset_rows(self, rows: np.ndarray) -> None:
-        self._s = _put(self._s, rows, 0.0)
+        self._s = with_rows(self._s, rows, 0.0)
 
 
 class PFTCVector(VectorController, PFTC):
@@ -270,8 +264,8 @@ class PFTCVector(VectorController, PFTC):
 
     def _reset_rows(self, rows: np.ndarray) -> None:
         for name in ("s1", "i3", "u_as", "v1", "v2", "v3", "_s2", "_dq_prev", "_acc"):
-            setattr(self, name, _put(getattr(self, name), rows, 0.0))
-        self.a_hat = _put(self.a_hat, rows, self._a_hat0)
+            setattr(self, name, with_rows(getattr(self, name), rows, 0.0))
+        self.a_hat = with_rows(self.a_hat, rows, self._a_hat0)
         self._has_prev[rows] = False
 
     def _acceleration(self, meas: Any, m: np.ndarray, h: np.ndarray,
@@ -347,10 +341,10 @@ class AFTCVector(PFTCVector, AFTC):
         self.fdi.reset_rows(rows)
         self.friction.reset_rows(rows)
         eye = np.eye(N_JOINTS)
-        self._m, self._m_inv = _put(self._m, rows, eye), _put(self._m_inv, rows, eye)
+        self._m, self._m_inv = with_rows(self._m, rows, eye), with_rows(self._m_inv, rows, eye)
         for name in ("_h", "_fault_raw", "_cancelled", "_held", "_friction_hat"):
-            setattr(self, name, _put(getattr(self, name), rows, 0.0))
-        self._blank = _put(self._blank, rows, False)
+            setattr(self, name, with_rows(getattr(self, name), rows, 0.0))
+        self._blank = with_rows(self._blank, rows, False)
 
     def _control(self, meas: Any) -> np.ndarray:
         fresh = ~self._initialised
@@ -399,43 +393,21 @@ class AFTCVector(PFTCVector, AFTC):
 
     def _on_switch_rows(self, rows: np.ndarray, meas: Any, m_new: np.ndarray) -> None:
         """:meth:`AFTC._on_switch` for the copies ``rows`` whose stance flag changed."""
-        mode = self.params.switch_z
         for o in self._observers():
-            torque_units = self._torque_input or o is not self.observer
-            if mode == "zero":
-                z = np.zeros_like(o.z)
-            elif (mode == "torque") == torque_units:
-                z = o.z
-            elif mode == "torque":
-                z = solve(m_new, matvec(self._m, o.z))
-            else:
-                z = matvec(m_new, matvec(self._m_inv, o.z))
-            o.restart_rows(rows, meas.q, z=z)
+            o.restart_rows(rows, meas.q, z=self._switch_z(o, m_new))
 
     def _after_clip(self, meas: Any, tau_raw: np.ndarray,  # type: ignore[override]
                     tau_applied: np.ndarray) -> None:
         self._integrate(tau_raw)
-        m, h, m_inv = self._m, self._h, self._m_inv
+        m = self._m
         blank = self._blank
-        f = matvec(m_inv, self._model_input(tau_applied) - h)
-        obs = self.observer
-        if self._momentum:
-            obs.update(meas.q, f, input_map=m_inv, input_rate=self._a3_tau, output_map=m)
-        elif self._torque_input:
-            obs.update(meas.q, f, self._l_tau * diagonal(m_inv), input_map=m_inv,
-                       input_rate=self._a3_tau)
-        else:
-            obs.update(meas.q, f, self._l_tau / diagonal(m))
+        f = self._update_observer(meas.q, tau_applied)
         # Low-passed like the FDI residual (gain 1 on a copy's first step); held while
         # blanked.
         gamma = np.where(self.step_count > 0, self._held_gamma, 1.0)[:, None]
         held = self._held + gamma * (self._torque_estimate(m) - self._held)
         self._held = np.where(blank[:, None], self._held, held)
-        if self._separate:
-            self.estimator.update(meas.q, f, input_map=m_inv, input_rate=self._a3_tau,
-                                  output_map=m)
-        z = self.estimator.z
-        self._fault_raw = z.copy() if self._estimate_in_torque else matvec(m, z)
+        self._fault_raw = self._update_estimator(meas.q, f)
         fault = self._fault_raw
         if self.params.friction_id:
             fr = self.friction
@@ -486,12 +458,12 @@ class FaultDetectorVector(FaultDetector):
 
     def reset_rows(self, rows: np.ndarray) -> None:
         """:meth:`reset` of the copies ``rows`` (bool, shape (n,))."""
-        self.residual = _put(self.residual, rows, 0.0)
-        self.flags = _put(self.flags, rows, False)
-        self.detection_time = _put(self.detection_time, rows, np.nan)
-        self.isolated = _put(self.isolated, rows, -1)
-        self._crossed = _put(self._crossed, rows, np.inf)
-        self._started = _put(self._started, rows, False)
+        self.residual = with_rows(self.residual, rows, 0.0)
+        self.flags = with_rows(self.flags, rows, False)
+        self.detection_time = with_rows(self.detection_time, rows, np.nan)
+        self.isolated = with_rows(self.isolated, rows, -1)
+        self._crossed = with_rows(self._crossed, rows, np.inf)
+        self._started = with_rows(self._started, rows, False)
 
     def update(self, fault_torque: np.ndarray, t: np.ndarray,  # type: ignore[override]
                hold: np.ndarray | bool = False) -> None:
@@ -584,15 +556,15 @@ class FrictionIdentifierVector(FrictionIdentifier):
 
     def reset_rows(self, rows: np.ndarray) -> None:
         """:meth:`reset` of the copies ``rows`` (bool, shape (copies,))."""
-        self.theta = _put(self.theta, rows, 0.0)
-        self._p00 = _put(self._p00, rows, self._p0)
-        self._p01 = _put(self._p01, rows, 0.0)
-        self._p11 = _put(self._p11, rows, self._p0)
-        self.frozen = _put(self.frozen, rows, False)
+        self.theta = with_rows(self.theta, rows, 0.0)
+        self._p00 = with_rows(self._p00, rows, self._p0)
+        self._p01 = with_rows(self._p01, rows, 0.0)
+        self._p11 = with_rows(self._p11, rows, self._p0)
+        self.frozen = with_rows(self.frozen, rows, False)
         self._dq[:, rows] = 0.0
         self._y[:, rows] = 0.0
         self._valid[:, rows] = False
-        self._k = _put(self._k, rows, 0)
+        self._k = with_rows(self._k, rows, 0)
 
     def freeze_rows(self, rows: np.ndarray) -> None:
         """Stop fitting the copies ``rows`` (bool, shape (copies,))."""
