@@ -513,6 +513,38 @@ def test_cuff_compute_many_equals_compute_row_by_row() -> None:
     assert (tau[:, [0, 3, 6]] == 0).all()  # no cuff acts on the waist or the ankles
 
 
+def test_cuff_compute_many_with_one_shared_wearer_row_equals_compute() -> None:
+    """A (7,) wearer row shared by every state (what a vector env passes when its copies
+    step in lockstep) gives compute's bits row by row, as the repeated rows do."""
+    cuffs = CuffModel(0.43, 0.41, 4000.0, 60.0)
+    rng = np.random.default_rng(8)
+    n = 17
+    q, dq = rng.uniform(-1.2, 1.2, (n, 7)), rng.normal(0, 3, (n, 7))
+    q_h, dq_h = rng.uniform(-1.2, 1.2, 7), rng.normal(0, 3, 7)
+    tau, force = cuffs.compute_many(q, dq, q_h, dq_h)
+    tau_rows, force_rows = cuffs.compute_many(q, dq, np.tile(q_h, (n, 1)), np.tile(dq_h, (n, 1)))
+    assert _bits(tau) == _bits(tau_rows) and _bits(force) == _bits(force_rows)
+    for i in range(n):
+        t = cuffs.compute(q[i], dq[i], q_h, dq_h).copy()
+        assert _bits(tau[i]) == _bits(t), i
+        assert _bits(force[i]) == _bits(cuffs.force_n), i
+
+
+def test_bank_health_flags_the_bad_rows_only() -> None:
+    """The batch's health test is the single env's: a bad-state warning, a speed of
+    1e3 or more, or a NaN speed flags that row alone."""
+    vec = ExoFaultVectorEnv(5, scenario="nominal", duration=0.2)
+    vec.reset(seed=0)
+    bank = vec._banks[0]
+    assert bank.healthy().all()
+    bank.qvel[1, 2] = 1e3
+    bank.qvel[2, 0] = np.nan
+    bank.batch.warnings[3, int(mujoco.mjtWarning.mjWARN_BADQACC)] = 1
+    bank.qvel[4, 1] = -999.0
+    assert bank.healthy().tolist() == [True, False, False, False, True]
+    vec.close()
+
+
 def test_reward_compute_many_equals_compute_row_by_row() -> None:
     """RewardTerms.compute_many gives compute's four terms bit for bit, clipped ones and a
     -inf margin (a lift-off) included."""

@@ -50,6 +50,8 @@ class CuffModel:
         self.K = float(stiffness_n_m)
         self.B = float(damping_n_s_m)
         self._legs = [leg_indices("right")[:2], leg_indices("left")[:2]]
+        self._hips = np.array([self._legs[0][0], self._legs[1][0]])
+        self._knees = np.array([self._legs[0][1], self._legs[1][1]])
         self.force_n = np.zeros(4)
         self.force_xz = np.zeros((4, 2))
         self.torque = np.zeros(7)
@@ -104,8 +106,11 @@ class CuffModel:
 
         Parameters
         ----------
-        q, dq, q_h, dq_h : ndarray, shape (n, 7)
-            As for :meth:`compute`, one row per state.
+        q, dq : ndarray, shape (n, 7)
+            Exoskeleton joint positions (rad) and velocities (rad/s), one row per state.
+        q_h, dq_h : ndarray, shape (n, 7) or (7,)
+            Wearer's intended joint positions and velocities: one row per state, or one
+            row shared by every state (its sines and cosines are then taken once).
 
         Returns
         -------
@@ -114,32 +119,31 @@ class CuffModel:
         force_n : ndarray, shape (n, 4)
             Cuff force magnitudes (N), :data:`CUFF_NAMES` order.
         """
-        n = q.shape[0]
-        tau = np.zeros((n, 7))
-        fxz = np.empty((n, 4, 2))
-
-        # The angles in compute's order, (n, 8): numpy's sin and cos of the same values.
-        ang = np.empty((n, 8))
-        for leg, (ih, ik) in enumerate(self._legs):
-            j = 4 * leg
-            ang[:, j] = q_h[:, ih]
-            ang[:, j + 1] = q_h[:, ih] - q_h[:, ik]
-            ang[:, j + 2] = q[:, ih]
-            ang[:, j + 3] = q[:, ih] - q[:, ik]
-        sins, coss = np.sin(ang), np.cos(ang)
-        for leg, (ih, ik) in enumerate(self._legs):
-            j = 4 * leg
-            da_h = dq_h[:, ih]
-            db_h = da_h - dq_h[:, ik]
-            sah, sbh, sa, sb = (sins[:, j + c] for c in range(4))
-            cah, cbh, ca, cb = (coss[:, j + c] for c in range(4))
-            da_e = dq[:, ih]
-            db_e = da_e - dq[:, ik]
-            ftx, ftz, fsx, fsz, tau[:, ih], tau[:, ik] = self._leg(
-                sah, cah, sbh, cbh, sa, ca, sb, cb, da_h, db_h, da_e, db_e)
-            fxz[:, 2 * leg, 0], fxz[:, 2 * leg, 1] = ftx, ftz
-            fxz[:, 2 * leg + 1, 0], fxz[:, 2 * leg + 1, 1] = fsx, fsz
-        return tau, np.hypot(fxz[:, :, 0], fxz[:, :, 1])
+        ih, ik = self._hips, self._knees
+        # Legs by copies, (2, n): the copies axis innermost, so that each operation is one
+        # long numpy loop; a shared wearer row is (2, 1) and broadcasts. The angles are
+        # those of compute, through numpy's sin and cos (elementwise the same values).
+        qt, dqt = q.T, dq.T
+        if np.ndim(q_h) == 1:
+            qht, dqht = q_h[:, None], dq_h[:, None]
+        else:
+            qht, dqht = q_h.T, dq_h.T
+        a_h, a_e = qht[ih], qt[ih]
+        ang_h = np.stack((a_h, a_h - qht[ik]))
+        ang_e = np.stack((a_e, a_e - qt[ik]))
+        (sah, sbh), (cah, cbh) = np.sin(ang_h), np.cos(ang_h)
+        (sa, sb), (ca, cb) = np.sin(ang_e), np.cos(ang_e)
+        da_h, da_e = dqht[ih], dqt[ih]
+        ftx, ftz, fsx, fsz, t_hip, t_knee = self._leg(
+            sah, cah, sbh, cbh, sa, ca, sb, cb, da_h, da_h - dqht[ik], da_e,
+            da_e - dqt[ik])
+        tau = np.zeros((q.shape[1], q.shape[0]))
+        tau[ih] = t_hip
+        tau[ik] = t_knee
+        force = np.empty((4, q.shape[0]))
+        force[0::2] = np.hypot(ftx, ftz)   # thigh_r, thigh_l
+        force[1::2] = np.hypot(fsx, fsz)   # shank_r, shank_l
+        return tau.T, force.T
 
     def _leg(self, sah: Any, cah: Any, sbh: Any, cbh: Any, sa: Any, ca: Any, sb: Any,
              cb: Any, da_h: Any, db_h: Any, da_e: Any, db_e: Any) -> tuple[Any, ...]:
@@ -157,14 +161,21 @@ class CuffModel:
         """
         K, B = self.K, self.B
         rt, rs, L = self.r_t, self.r_s, self.L
-        ftx = K * (rt * sah - rt * sa) + B * (rt * cah * da_h - rt * ca * da_e)
-        ftz = K * (-rt * cah - -rt * ca) + B * (rt * sah * da_h - rt * sa * da_e)
-        fsx = (K * ((L * sah + rs * sbh) - (L * sa + rs * sb))
-               + B * ((L * cah * da_h + rs * cbh * db_h) - (L * ca * da_e + rs * cb * db_e)))
-        fsz = (K * ((-L * cah - rs * cbh) - (-L * ca - rs * cb))
-               + B * ((L * sah * da_h + rs * sbh * db_h) - (L * sa * da_e + rs * sb * db_e)))
-        t_hip = ((rt * ca) * ftx + (rt * sa) * ftz + (L * ca + rs * cb) * fsx
-                 + (L * sa + rs * sb) * fsz)
+        # The products that recur are formed once; each is the same operation on the same
+        # operands wherever it recurs ((-x) * y is exactly -(x * y); (-a) - (-b) is
+        # exactly b - a), so the values are those of the written-out formulas.
+        rt_sah, rt_sa, rt_cah, rt_ca = rt * sah, rt * sa, rt * cah, rt * ca
+        l_sah, rs_sbh, l_sa, rs_sb = L * sah, rs * sbh, L * sa, rs * sb
+        l_cah, rs_cbh, l_ca, rs_cb = L * cah, rs * cbh, L * ca, rs * cb
+        arm_x = l_sa + rs_sb          # shank cuff x (exoskeleton)
+        arm_z = l_ca + rs_cb          # minus shank cuff z (exoskeleton)
+        ftx = K * (rt_sah - rt_sa) + B * (rt_cah * da_h - rt_ca * da_e)
+        ftz = K * (rt_ca - rt_cah) + B * (rt_sah * da_h - rt_sa * da_e)
+        fsx = (K * ((l_sah + rs_sbh) - arm_x)
+               + B * ((l_cah * da_h + rs_cbh * db_h) - (l_ca * da_e + rs_cb * db_e)))
+        fsz = (K * ((-L * cah - rs_cbh) - (-L * ca - rs_cb))
+               + B * ((l_sah * da_h + rs_sbh * db_h) - (l_sa * da_e + rs_sb * db_e)))
+        t_hip = rt_ca * ftx + rt_sa * ftz + arm_z * fsx + arm_x * fsz
         t_knee = (-rs * cb) * fsx + (-rs * sb) * fsz
         return ftx, ftz, fsx, fsz, t_hip, t_knee
 

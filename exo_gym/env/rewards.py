@@ -98,7 +98,7 @@ class RewardTerms:
         mse = (err_rad * err_rad).sum(axis=1) / n_j
         scale = TRACKING_SCALE_RAD**2
         # math.exp, as compute uses (numpy's exp may differ from it in the last bit).
-        tracking = np.array([wt * math.exp(-v / scale) for v in mse.tolist()])
+        tracking = wt * np.fromiter(map(math.exp, (-mse / scale).tolist()), float, mse.size)
         u = torque_nm * self.inv_lim
         # Python's sum in compute adds the forces one after the other.
         cols = cuff_force_n.T

@@ -26,6 +26,8 @@ returns a ``SyncVectorEnv`` of single environments.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
+from itertools import repeat
 from typing import Any
 
 import gymnasium as gym
@@ -38,6 +40,7 @@ from exo_gym.env.batch import PhysicsBatch
 from exo_gym.env.config import make_config
 from exo_gym.env.exo_env import OBS_SIZE, OBSERVATION_STRUCTURE, ExoFaultEnv
 from exo_gym.env.zmp import zmp_many
+from exo_gym.faults.engine import NO_FAULT_TYPES
 from exo_gym.joints import JOINT_NAMES, N_JOINTS, SIDES
 
 MAX_ENVS = 65536
@@ -79,12 +82,13 @@ def _check_num_envs(num_envs: Any) -> None:
         raise ValueError(f"num_envs must be an integer in [1, {MAX_ENVS}], got {num_envs!r}")
 
 
-def _objects(values: list[Any]) -> np.ndarray:
-    """A 1-D object array of ``values`` (tuples and lists kept as elements)."""
-    return np.fromiter(values, dtype=object, count=len(values))
+def _objects(values: Iterable[Any], count: int) -> np.ndarray:
+    """A 1-D object array of the ``count`` ``values`` (tuples and lists kept as elements)."""
+    return np.fromiter(values, dtype=object, count=count)
 
 
 _SIDE_NAMES = np.array(SIDES, dtype=object)
+_MASK_NAMES: dict[str, str] = {}  # info key -> its SyncVectorEnv mask key
 
 
 def _groups(k: np.ndarray) -> list[tuple[int, Any]]:
@@ -145,15 +149,19 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
         self.observation_structure = e0.observation_structure
         self.scenario = e0.scenario
         self.torque_limits = e0.torque_limits.copy()
-        self._neg_lim = -self.torque_limits
+        # The limits repeated per copy: elementwise clipping in one contiguous loop.
+        self._lim_n = np.tile(self.torque_limits, (self.num_envs, 1))
+        self._neg_lim_n = -self._lim_n
         self._passive = e0.fault_engine.is_passive
         self._interaction = cfg.interaction
         self._n_sub = cfg.n_substeps
         self._n_steps = e0.n_steps
         n = self.num_envs
         nb = e0.physics.model.nbody - 1
-        self._mass = np.zeros((n, 2, nb))
-        self._iy = np.zeros((n, 2, nb))
+        # Body masses and y inertias per stance bank, (2, bodies, n): what zmp_many reads
+        # (through a transpose) without a copy.
+        self._mass = np.zeros((2, nb, n))
+        self._iy = np.zeros((2, nb, n))
         # One bank of plants per stance. Without model uncertainty every copy's plant is
         # the same model but for where its stance foot stands: a bank then runs one
         # model with per-copy body positions.
@@ -175,6 +183,10 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
                     "margin": np.full(n, np.nan), "double": np.ones(n, dtype=bool),
                     "lo": np.full(n, np.nan), "hi": np.full(n, np.nan)}
         self._autoreset = np.zeros(n, dtype=bool)
+        self._everyone = np.ones(n, dtype=bool)  # the stepping mask when no copy resets
+        self._everyone.flags.writeable = False
+        # info["fault"]["type"] of a passive engine: the shared, immutable tuple per copy.
+        self._no_types = _objects(repeat(NO_FAULT_TYPES, n), n)
         self._exact = np.ones(n, dtype=bool)  # the wearer intends the reference
         self._reward_names = e0.rewards.names
         self.closed = False
@@ -231,8 +243,8 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
         self._banks[SIDES.index(ph.stance)].batch.load(i, ph.model, ph.data)
         for s, side in enumerate(SIDES):
             c = ph.chains[side]
-            self._mass[i, s] = c.body_mass
-            self._iy[i, s] = c.body_inertia_y
+            self._mass[s, :, i] = c.body_mass
+            self._iy[s, :, i] = c.body_inertia_y
         self._k[i] = 0
         self._stance[i] = SIDES.index(ph.stance)
         self._obs[i] = env._obs
@@ -264,21 +276,27 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
         info : dict
             ``info`` of ``ExoFault-v0`` batched as ``SyncVectorEnv`` batches it.
         """
+        # The common case (every copy steps, none diverges, one stance bank, one time)
+        # takes short paths: whole-array writes instead of masked ones, scalars of the
+        # reference broadcast instead of rows of it. The values are the same either way.
         n = self.num_envs
         a = np.asarray(actions, dtype=np.float64)
         if a.shape != (n, N_JOINTS):
             raise ValueError(f"actions must have shape ({n}, 7) (torques in N m), got {a.shape}")
-        resetting = self._autoreset.copy()
-        stepping = ~resetting
+        resetting = self._autoreset
         any_reset = bool(resetting.any())
-        bad = ~np.isfinite(a) & stepping[:, None]
-        if bad.any():
-            i = int(np.flatnonzero(bad.any(axis=1))[0])
-            bad_j = [JOINT_NAMES[j] for j in np.flatnonzero(bad[i])]
-            raise ValueError(f"action of env {i} is not finite for joint(s) {bad_j}: {a[i]}")
-        live = np.flatnonzero(stepping)
+        stepping = ~resetting if any_reset else self._everyone
+        flat = a.ravel()
+        # One dot product screens for NaN/inf, as in the single env.
+        if not math.isfinite(flat.dot(flat)):
+            bad = ~np.isfinite(a) & stepping[:, None]
+            if bad.any():
+                i = int(np.flatnonzero(bad.any(axis=1))[0])
+                bad_j = [JOINT_NAMES[j] for j in np.flatnonzero(bad[i])]
+                raise ValueError(f"action of env {i} is not finite for joint(s) {bad_j}: {a[i]}")
+        live = np.flatnonzero(stepping) if any_reset else self._rows
         dt = self.dt
-        tau_cmd = np.minimum(np.maximum(a, self._neg_lim), self.torque_limits)
+        tau_cmd = np.minimum(np.maximum(a, self._neg_lim_n), self._lim_n)
         saturated = tau_cmd != a
         k = self._k
         t = k * dt
@@ -287,9 +305,9 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
         q, dq = self._joint_state(pick)
         envs = self.envs
         if self._passive:
-            tau_del = np.maximum(tau_cmd, self._neg_lim)
-            np.minimum(tau_del, self.torque_limits, out=tau_del)
-            extra = np.zeros((n, N_JOINTS))
+            # The passive engine clips to the same limits again: the same values.
+            tau_del = tau_cmd.copy()
+            extra = None
         else:
             tau_del = tau_cmd.copy()
             extra = np.zeros((n, N_JOINTS))
@@ -298,8 +316,14 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
                 ti = float(t[i])
                 tau_del[i] = eng.actuator(ti, tau_cmd[i], q[i], dq[i])
                 extra[i] = eng.disturbance(ti)
+        groups = _groups(k)
+        synced = len(groups) == 1 and not any_reset  # one time, every copy stepping
         if self._interaction:
-            q_h, dq_h = self._obs[:, _QR], self._obs[:, _DQR]
+            if synced and self._exact.all():
+                # Every copy's wearer intends the reference at the same time: one row.
+                q_h, dq_h = self._obs[0, _QR], self._obs[0, _DQR]
+            else:
+                q_h, dq_h = self._obs[:, _QR], self._obs[:, _DQR]
             if not self._exact.all():
                 q_h, dq_h = q_h.copy(), dq_h.copy()
                 for i in live.tolist():
@@ -308,51 +332,77 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
                         qi, dqi, _ = intent.evaluate(float(t[i]))
                         q_h[i], dq_h[i] = qi, dqi
             cuff_tau, force_n = envs[0].cuffs.compute_many(q, dq, q_h, dq_h)
-            extra = extra + cuff_tau
-            self._force_n[stepping] = force_n[stepping]
+            # The single env adds the cuff torques to its disturbance (zero here):
+            # 0 + x, which is x + 0 (a -0 becomes +0).
+            extra = np.add(cuff_tau, 0.0, out=cuff_tau) if extra is None else extra + cuff_tau
+            if any_reset:
+                self._force_n[stepping] = force_n[stepping]
+            else:
+                self._force_n = force_n
+        if extra is None:
+            extra = np.zeros((n, N_JOINTS))
         # ---- physics
         banks = self._banks
         for b, bank in enumerate(banks):
             if pick.used[b]:
                 bank.ctrl[:] = tau_del
                 bank.qfrc[:, bank.dadr] = extra
-        failed = np.zeros(n, dtype=bool)
-        for b, bank in enumerate(banks):
-            if pick.used[b]:
-                if pick.only == b and not any_reset:
-                    failed |= bank.batch.step(self._n_sub)
-                else:
+        if pick.only >= 0 and not any_reset:
+            failed = banks[pick.only].batch.step(self._n_sub)
+        else:
+            failed = np.zeros(n, dtype=bool)
+            for b, bank in enumerate(banks):
+                if pick.used[b]:
                     ids = np.flatnonzero((S == b) & stepping)
                     if ids.size:
                         failed |= bank.batch.step(self._n_sub, ids)
         k_new = k + stepping
         t_new = k_new * dt
-        ok = ~failed & pick.of(banks, lambda bank, b: bank.healthy())
-        zmp, cop = pick.of(banks, lambda bank, b: bank.zmp(self._mass[:, b], self._iy[:, b]),
+        healthy = pick.of(banks, lambda bank, b: bank.healthy())
+        ok = healthy & ~failed if failed.any() else healthy
+        zmp, cop = pick.of(banks, lambda bank, b: bank.zmp(self._mass[b].T, self._iy[b].T),
                            pair=True)
         # ---- per distinct time: double support (at t), stance, phase, reference (at t_new)
         ref = self.reference
-        double = np.zeros(n, dtype=bool)
-        new_stance = S.copy()
-        phase = np.zeros(n)
-        ref_rows = np.empty((n, 3 * N_JOINTS))
-        sincos = np.zeros((n, 2))
-        for kk, m in _groups(k):
-            double[m] = ref.double_support(kk * dt)
-        for kk, m in _groups(k_new):
-            tn = kk * dt
-            new_stance[m] = SIDES.index(ref.stance(tn))
-            p = ref.phase(tn)
-            phase[m] = p
-            ref_rows[m] = ref.evaluate_stacked(tn)
-            sincos[m] = (math.sin(2 * math.pi * p), math.cos(2 * math.pi * p))
+        if len(groups) == 1:
+            kk = groups[0][0]
+            double: Any = ref.double_support(kk * dt)
+            tn = (kk + 1) * dt if synced else None
+            if tn is not None:
+                new_stance: Any = SIDES.index(ref.stance(tn))
+                p = ref.phase(tn)
+                phase: Any = np.full(n, p)
+                ref_rows: Any = ref.evaluate_stacked(tn)
+                sincos: Any = (math.sin(2 * math.pi * p), math.cos(2 * math.pi * p))
+        else:
+            double = np.zeros(n, dtype=bool)
+            for kk, m in groups:
+                double[m] = ref.double_support(kk * dt)
+            tn = None
+        if tn is None:
+            new_stance = S.copy()
+            phase = np.zeros(n)
+            ref_rows = np.empty((n, 3 * N_JOINTS))
+            sc = np.zeros((n, 2))
+            for kk, m in _groups(k_new):
+                tk = kk * dt
+                new_stance[m] = SIDES.index(ref.stance(tk))
+                p = ref.phase(tk)
+                phase[m] = p
+                ref_rows[m] = ref.evaluate_stacked(tk)
+                sc[m] = (math.sin(2 * math.pi * p), math.cos(2 * math.pi * p))
+            sincos = (sc[:, 0], sc[:, 1])
         lo, hi = pick.of(banks, lambda bank, b: bank.support(double), pair=True)
         finite = np.isfinite(zmp)
-        margin = np.where(finite, np.minimum(zmp - lo, hi - zmp), -math.inf)
+        margin = np.minimum(zmp - lo, hi - zmp)
+        if not finite.all():
+            margin[~finite] = -math.inf
         com = pick.of(banks, lambda bank, b: bank.com())
         clearance = pick.of(banks, lambda bank, b: bank.clearance())
         # ---- stance switches (each copy's own physics: impact map, new root)
-        switched = (new_stance != S) & ok & stepping
+        switched = (new_stance != S) & ok
+        if any_reset:
+            switched &= stepping
         landing = np.zeros((n, 4))
         sw_ids = np.flatnonzero(switched).tolist()
         for i in sw_ids:
@@ -368,7 +418,7 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
             pick = _Picker(S)
         q_true, dq_true = self._joint_state(pick)
         if self._passive:
-            q_meas = q_true.copy()
+            q_meas = q_true
         else:
             q_meas = q_true.copy()
             for i in live.tolist():
@@ -380,44 +430,66 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
         np.subtract(q_meas, self._q_prev, out=dqo)
         dqo /= dt
         new_obs[:, _REF] = ref_rows
-        new_obs[:, _SIN], new_obs[:, _COS] = sincos[:, 0], sincos[:, 1]
+        new_obs[:, _SIN], new_obs[:, _COS] = sincos
         new_obs[:, _STANCE] = (S == 0)
-        good = ok & stepping
-        self._obs[good] = new_obs[good]
-        self._q_prev[good] = q_meas[good]
+        good = ok & stepping if any_reset else ok
+        all_good = bool(good.all())
         # ---- fall, rewards, flags
         neg = np.where(margin < 0.0, self._neg_margin + dt, 0.0)
-        self._neg_margin[good] = neg[good]
-        self._fell[good] |= neg[good] > self.config.fall_tolerance_s
+        if all_good:
+            old_obs = self._obs
+            self._obs = new_obs
+            self._q_prev[:] = q_meas
+            self._neg_margin = neg
+            self._fell |= neg > self.config.fall_tolerance_s
+        else:
+            old_obs = self._obs.copy()
+            self._obs[good] = new_obs[good]
+            self._q_prev[good] = q_meas[good]
+            self._neg_margin[good] = neg[good]
+            self._fell[good] |= neg[good] > self.config.fall_tolerance_s
         terms = envs[0].rewards.compute_many(q_true - new_obs[:, _QR], margin, tau_cmd,
                                              self._force_n)
         names = self._reward_names
         reward = terms[names[0]] + terms[names[1]] + terms[names[2]] + terms[names[3]]
-        term_flag = self._fell & self.config.terminate_on_fall
-        terminated = np.where(ok, term_flag, True)
-        truncated = ok & (k_new >= self._n_steps) & ~terminated
-        reward = np.where(ok, reward, 0.0)
-        self._k[stepping] = k_new[stepping]
+        terminated = self._fell & self.config.terminate_on_fall
+        truncated = k_new >= self._n_steps
+        all_ok = bool(ok.all())
+        if all_ok:
+            truncated &= ~terminated
+        else:
+            terminated[~ok] = True
+            truncated &= ok & ~terminated
+            reward[~ok] = 0.0
+        if any_reset:
+            self._k[stepping] = k_new[stepping]
+        else:
+            self._k = k_new
         # ---- info
         fault = self._fault_info(tau_cmd, tau_del, q_meas, q_true, live)
         bad_rows = ~ok & stepping
         lz = self._lz
-        if bad_rows.any():
-            for key, arr in (("zmp", zmp), ("cop", cop), ("margin", margin), ("double", double),
-                             ("lo", lo), ("hi", hi)):
-                arr[bad_rows] = lz[key][bad_rows]
-            for i in np.flatnonzero(bad_rows).tolist():
-                phase[i] = ref.phase(float(t_new[i]))
-        for key, arr in (("zmp", zmp), ("cop", cop), ("margin", margin), ("double", double),
-                         ("lo", lo), ("hi", hi)):
-            lz[key][good] = arr[good]
+        double_n = np.full(n, double) if np.ndim(double) == 0 else double
+        zmp_info = {"zmp": zmp, "cop": cop, "margin": margin, "double": double_n,
+                    "lo": lo, "hi": hi}
         q_ref = new_obs[:, _QR].copy()
         dq_ref = new_obs[:, _DQR].copy()
-        if bad_rows.any():
-            q_ref[bad_rows] = self._obs[bad_rows][:, _QR]
-            dq_ref[bad_rows] = self._obs[bad_rows][:, _DQR]
-            for name in names:
-                terms[name] = np.where(bad_rows, 0.0, terms[name])
+        if all_good:
+            for key, arr in zmp_info.items():
+                lz[key][:] = arr
+        else:
+            if bad_rows.any():
+                # A diverged copy reports its last step's ZMP quantities and reference.
+                for key, arr in zmp_info.items():
+                    arr[bad_rows] = lz[key][bad_rows]
+                for i in np.flatnonzero(bad_rows).tolist():
+                    phase[i] = ref.phase(float(t_new[i]))
+                q_ref[bad_rows] = old_obs[bad_rows][:, _QR]
+                dq_ref[bad_rows] = old_obs[bad_rows][:, _DQR]
+                for name in names:
+                    terms[name] = np.where(bad_rows, 0.0, terms[name])
+            for key, arr in zmp_info.items():
+                lz[key][good] = arr[good]
         info = self._batched({
             "time": t_new, "phase": phase, "q_true": q_true, "dq_true": dq_true,
             "q_ref": q_ref, "dq_ref": dq_ref, "torque_command": tau_cmd,
@@ -428,8 +500,8 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
             "swing_clearance_m": clearance, "fell": self._fell.copy(),
             "diverged": ~ok, "fault": fault,
             "zmp": zmp, "zmp_cop": cop,
-            "support": _objects(list(zip(lo.tolist(), hi.tolist(), strict=True))),
-            "zmp_margin": margin, "double_support": double,
+            "support": _objects(zip(lo.tolist(), hi.tolist(), strict=True), n),
+            "zmp_margin": margin, "double_support": double_n,
             **{f"reward_{k}": terms[k] for k in names},
         })
         obs = self._obs.copy()
@@ -456,20 +528,21 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
         """The ``fault`` entry of the batched ``info``."""
         n = self.num_envs
         if self._passive:
-            no = np.zeros((n, N_JOINTS), dtype=bool)
+            shape = (n, N_JOINTS)
             return {
-                "active": no, "type": _objects([[""] * N_JOINTS for _ in range(n)]),
+                "active": np.zeros(shape, dtype=bool),
+                "type": self._no_types.copy(),
                 "torque_added": tau_del - tau_cmd, "sensor_error": q_meas - q_true,
-                "torque_noise": np.zeros((n, N_JOINTS)),
-                "torque_limit": np.tile(self.torque_limits, (n, 1)),
-                "disturbance": np.zeros((n, N_JOINTS)),
-                "active_actuator": no.copy(), "active_sensor": no.copy(),
+                "torque_noise": np.zeros(shape), "torque_limit": self._lim_n.copy(),
+                "disturbance": np.zeros(shape),
+                "active_actuator": np.zeros(shape, dtype=bool),
+                "active_sensor": np.zeros(shape, dtype=bool),
             }
         rows = [self.envs[i].fault_engine.info() for i in range(n)]
         out: dict[str, Any] = {}
         for key in _FAULT_KEYS:
             vals = [r[key] for r in rows]
-            out[key] = _objects(vals) if key == "type" else np.stack(vals)
+            out[key] = _objects(vals, n) if key == "type" else np.stack(vals)
         return out
 
     def _batched(self, values: dict[str, Any]) -> dict[str, Any]:
@@ -477,8 +550,11 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
         masks = iter(np.ones((len(values), self.num_envs), dtype=bool))
         out: dict[str, Any] = {}
         for key, v in values.items():
-            out[key] = self._batched(v) if isinstance(v, dict) else v
-            out[f"_{key}"] = next(masks)
+            out[key] = self._batched(v) if type(v) is dict else v
+            name = _MASK_NAMES.get(key)
+            if name is None:
+                name = _MASK_NAMES[key] = f"_{key}"
+            out[name] = next(masks)
         return out
 
     def _put_row(self, info: dict[str, Any], row: dict[str, Any], i: int) -> None:
@@ -520,13 +596,12 @@ class _Picker:
     def of(self, banks: tuple[_Bank, _Bank], fn: Any, pair: bool = False) -> Any:
         """``fn(bank, index)`` of the banks in use, chosen row by row (members of a
         pair each)."""
-        v = [fn(bank, b) if self.used[b] else None for b, bank in enumerate(banks)]
+        if self.only >= 0:
+            return fn(banks[self.only], self.only)
+        v = [fn(bank, b) for b, bank in enumerate(banks)]
         if not pair:
             return self(v[0], v[1])
-        if self.only >= 0:
-            return v[self.only]
         a, b = v
-        assert a is not None and b is not None
         return self(a[0], b[0]), self(a[1], b[1])
 
 
@@ -549,16 +624,17 @@ class _Bank:
         self.sw_heel, self.sw_toe = bound.swing_heel, bound.swing_toe
         self.feet = bound.feet
         warn = mujoco.mjtWarning
-        self._bad = [int(x) for x in (warn.mjWARN_BADQACC, warn.mjWARN_BADQVEL,
-                                      warn.mjWARN_BADQPOS)]
+        self._bad = np.array([int(x) for x in (warn.mjWARN_BADQACC, warn.mjWARN_BADQVEL,
+                                               warn.mjWARN_BADQPOS)])
 
     def healthy(self) -> np.ndarray:
         """Rows with no bad-state warning and bounded velocities (the single env's test)."""
         w = self.batch.warnings
-        i, j, k = self._bad
-        v = self.qvel
-        return ((w[:, i] == 0) & (w[:, j] == 0) & (w[:, k] == 0)
-                & ((v > -1e3) & (v < 1e3)).all(axis=1))
+        speed = np.abs(self.qvel)
+        # |v| < 1e3 is False for NaN, as the single env's two-sided test is.
+        if not w.any() and speed.max() < 1e3:
+            return np.ones(w.shape[0], dtype=bool)
+        return (speed < 1e3).all(axis=1) & ~w[:, self._bad].any(axis=1)
 
     def zmp(self, mass: np.ndarray, inertia_y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Multi-body ZMP and CoP x (m) of every row, as :class:`ZmpReader` gives them."""
@@ -568,9 +644,15 @@ class _Bank:
                         sc[:, self.root], mass, inertia_y, out["cfrc_int"][:, self.root],
                         sc[:, self.root_cop])
 
-    def support(self, double: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Support interval (m) of every row: stance foot, or both feet where ``double``."""
+    def support(self, double: np.ndarray | bool) -> tuple[np.ndarray, np.ndarray]:
+        """Support interval (m) of every row (new arrays): stance foot, or both feet where
+        ``double`` (one bool for every row, or one per row)."""
         xp = self.batch.out["site_xpos"]
+        if np.ndim(double) == 0:
+            if not double:
+                return xp[:, self.heel, 0].copy(), xp[:, self.toe, 0].copy()
+            feet = xp[:, self.feet, 0]
+            return np.minimum.reduce(feet, axis=1), np.maximum.reduce(feet, axis=1)
         feet = xp[:, self.feet, 0]
         lo = np.where(double, np.minimum.reduce(feet, axis=1), xp[:, self.heel, 0])
         hi = np.where(double, np.maximum.reduce(feet, axis=1), xp[:, self.toe, 0])

@@ -196,7 +196,8 @@ def zmp_many(xipos: np.ndarray, cvel: np.ndarray, cacc: np.ndarray, com: np.ndar
     com : ndarray, shape (n, 3)
         Subtree CoM the spatial quantities refer to (the root body's).
     mass, inertia_y : ndarray, shape (n, b)
-        Body masses (kg) and y inertias (kg m^2).
+        Body masses (kg) and y inertias (kg m^2); transposes of (b, n) C-contiguous
+        arrays are read without a copy.
     wrench : ndarray, shape (n, 6)
         ``cfrc_int`` of each stance foot.
     com_cop : ndarray, shape (n, 3)
@@ -209,28 +210,39 @@ def zmp_many(xipos: np.ndarray, cvel: np.ndarray, cacc: np.ndarray, com: np.ndar
     cop : ndarray, shape (n,)
         Centre of pressure x (m); NaN likewise.
     """
-    c0, c2 = com[:, 0:1], com[:, 2:3]
-    px, pz = xipos[:, :, 0], xipos[:, :, 2]
-    w, v3, v5 = cvel[:, :, 1], cvel[:, :, 3], cvel[:, :, 5]
-    dw, a3, a5 = cacc[:, :, 1], cacc[:, :, 3], cacc[:, :, 5]
+    # Body-major copies, (b, n): the copies axis innermost and contiguous, so that each
+    # operation below is one long numpy loop (the same values as on the strided columns).
+    c0, c2 = np.ascontiguousarray(com[:, ::2].T)
+    px, pz = np.ascontiguousarray(xipos[:, :, ::2].transpose(2, 1, 0))
+    w, v3, v5 = np.ascontiguousarray(cvel[:, :, 1::2].transpose(2, 1, 0))
+    dw, a3, a5 = np.ascontiguousarray(cacc[:, :, 1::2].transpose(2, 1, 0))
+    m, iy = np.ascontiguousarray(mass.T), np.ascontiguousarray(inertia_y.T)
     rx, rz = px - c0, pz - c2
     vx, vz = v3 + w * rz, v5 - w * rx
     ax = a3 + dw * rz + w * vz
     az = a5 - dw * rx - w * vx
     # The bodies added one after the other, as the scalar loop does (numpy's sum may
     # add them pairwise, depending on the shape).
-    terms = mass * (az * px - ax * pz) - inertia_y * dw
-    weights = mass * az
-    num, den = terms[:, 0].copy(), weights[:, 0].copy()
-    for j in range(1, terms.shape[1]):
-        num += terms[:, j]
-        den += weights[:, j]
+    terms = np.empty((px.shape[0], 2, px.shape[1]))
+    np.subtract(m * (az * px - ax * pz), iy * dw, out=terms[:, 0])
+    np.multiply(m, az, out=terms[:, 1])
+    acc = terms[0].copy()
+    for j in range(1, terms.shape[0]):
+        acc += terms[j]
+    num, den = acc
     ok = den > 1e-9
-    zmp = np.full(num.shape, np.nan)
-    np.divide(num, den, out=zmp, where=ok)
+    if ok.all():
+        zmp = num / den
+    else:
+        zmp = np.full(num.shape, np.nan)
+        np.divide(num, den, out=zmp, where=ok)
     n1, f0, f2 = wrench[:, 1], wrench[:, 3], wrench[:, 5]
     okc = f2 > 1e-9
-    cop = np.full(num.shape, np.nan)
-    np.divide(n1 + com_cop[:, 2] * f0, f2, out=cop, where=okc)
-    cop = np.where(okc, com_cop[:, 0] - cop, np.nan)
+    moment = n1 + com_cop[:, 2] * f0
+    if okc.all():
+        cop = com_cop[:, 0] - moment / f2
+    else:
+        cop = np.full(num.shape, np.nan)
+        np.divide(moment, f2, out=cop, where=okc)
+        cop = np.where(okc, com_cop[:, 0] - cop, np.nan)
     return zmp, cop

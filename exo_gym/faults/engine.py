@@ -28,6 +28,9 @@ from exo_gym.joints import JOINT_NAMES, N_JOINTS, joint_index
 
 _KEY_TORQUE, _KEY_ENCODER, _KEY_DISTURBANCE, _KEY_FAULT0 = 0, 1, 2, 16
 
+NO_FAULT_TYPES: tuple[str, ...] = ("",) * N_JOINTS
+"""``info["fault"]["type"]`` of a step with no fault present (immutable, shared)."""
+
 
 def _child(entropy: list[int], key: int) -> np.random.Generator:
     return np.random.Generator(np.random.PCG64(np.random.SeedSequence(entropy, spawn_key=(key,))))
@@ -202,8 +205,8 @@ class FaultEngine:
         -------
         dict
             ``active`` (7,) bool: some fault present on the joint (actuator or sensor);
-            ``type``: 7 str, the present faults' types joined by ``+`` (sensor faults
-            prefixed ``sensor_``), ``""`` when none; ``torque_added`` (7,) N m:
+            ``type``: tuple of 7 str, the present faults' types joined by ``+``
+            (sensor faults prefixed ``sensor_``), ``""`` when none; ``torque_added`` (7,) N m:
             delivered - commanded of the last :meth:`actuator` call (faults, noise and
             saturation together); ``sensor_error`` (7,) rad: measured - true of the
             last :meth:`sensor` call; ``torque_noise`` (7,) N m: the noise part;
@@ -214,7 +217,7 @@ class FaultEngine:
             no = self._none
             return {
                 "active": no.copy(),
-                "type": [""] * N_JOINTS,
+                "type": NO_FAULT_TYPES,
                 "torque_added": self._delivered - self._cmd,
                 "sensor_error": self._q_meas - self._q_true,
                 "torque_noise": self._noise.copy(),
@@ -233,7 +236,7 @@ class FaultEngine:
                     for i in s.idx:
                         if s.label not in types[i]:
                             types[i].append(s.label)
-        names = ["+".join(x) for x in types]
+        names = tuple("+".join(x) for x in types)
         return {
             "active": a_act | a_sen,
             "type": names,
