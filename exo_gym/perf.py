@@ -7,7 +7,10 @@ and a ratio is the median over ``--repeats`` pairs.
 
 Measured:
 
-1. raw physics: ``mj_step`` calls per second on the env's plant model;
+1. raw physics: ``mj_step`` calls per second on the env's plant model, with zero
+   control from the state the env resets to, over the same stretch of simulated time
+   as the run it is paired with (:class:`RawReplay`: MuJoCo's cost per step depends on
+   the state); for reference also one simulation left running, at rest;
 2. ``env.step`` per second (zero torque): nominal scenario, and the ``paper`` scenario;
    the same per copy of the vector env (``gym.make_vec``, ``--vec-envs`` copies);
 3. closed loop (``policy.predict`` + ``env.step``) per second for ctc, smc, pftc, aftc,
@@ -96,6 +99,65 @@ def _median_rate(fn: Callable[[], int], repeats: int) -> float:
     return float(statistics.median(rates))
 
 
+class RawReplay:
+    """Raw physics along the measured runs' time windows: the env's plant model stepped
+    by ``mj_step`` alone, with zero control and applied force, from the state the env
+    resets to.
+
+    MuJoCo's cost per step depends on the state (the constraints in force): a raw run
+    compares like with like when it steps the same stretch of time from the same start
+    as the run it is paired with.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        The env's plant model.
+    data : mujoco.MjData
+        Its data right after a reset (the start state; copied).
+    n_substeps : int
+        Physics steps per control step.
+    """
+
+    def __init__(self, model: Any, data: Any, n_substeps: int) -> None:
+        import mujoco
+
+        self._mj = mujoco
+        self.model, self.data = model, mujoco.MjData(model)
+        self.n_substeps = int(n_substeps)
+        self._spec = int(mujoco.mjtState.mjSTATE_INTEGRATION)
+        size = mujoco.mj_stateSize(model, self._spec)
+        self._start, self._window = np.empty(size), np.empty(size)
+        mujoco.mj_getState(model, data, self._start, self._spec)
+        self.restart()
+
+    def restart(self) -> None:
+        """Back to the start state, with zero control and applied force."""
+        mj, m, d = self._mj, self.model, self.data
+        mj.mj_setState(m, d, self._start, self._spec)
+        d.ctrl[:] = 0.0
+        d.qfrc_applied[:] = 0.0
+
+    def run(self, control_steps: int, copies: int = 1) -> int:
+        """Step the next ``control_steps`` control steps, ``copies`` times from the same
+        state (the data then continues from the end of the window).
+
+        Returns
+        -------
+        int
+            ``mj_step`` calls made.
+        """
+        mj, m, d = self._mj, self.model, self.data
+        n = int(control_steps) * self.n_substeps
+        if copies > 1:
+            mj.mj_getState(m, d, self._window, self._spec)
+        for c in range(copies):
+            if c:
+                mj.mj_setState(m, d, self._window, self._spec)
+            for _ in range(n):
+                mj.mj_step(m, d)
+        return n * copies
+
+
 def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
             episode_s: float = 2.0, progress: bool = True,
             vec_envs: int = 256) -> dict[str, Any]:
@@ -142,13 +204,7 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
     env: Any = gym.make("ExoFault-v0", terminate_on_fall=False).unwrapped
     env.reset(seed=0)
     n_sub = env.config.n_substeps
-    m, d = env.physics.model, env.physics.data
-
-    def raw(control_steps: int = steps) -> int:
-        n = control_steps * n_sub
-        for _ in range(n):
-            mujoco.mj_step(m, d)
-        return n
+    replay = RawReplay(env.physics.model, env.physics.data, n_sub)
 
     # Load from elsewhere comes in bursts: each repeat of a measurement is paired with a
     # raw-physics run just before it, and the ratio is the median of the pairs' ratios.
@@ -156,19 +212,23 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
     paired_ratio: dict[str, float] = {}
 
     def paired(fn: Callable[[], int], key: str, prepare: Callable[[], Any] | None = None,
-               chunks: int = 1, raw_steps: int = steps) -> float:
-        # chunks > 1: ``fn`` runs a ``chunks``-th of the steps per call, continuing from
-        # where the last call stopped (``prepare`` runs once), and the median is over
-        # more pairs. raw_steps: control steps of the raw partner run (as many as the
-        # run it is paired with, so that both last about as long).
+               chunks: int = 1, copies: int = 1) -> float:
+        # The raw partner steps the same time window from the env's reset state as the
+        # run it is paired with: the whole run (from a reset) for chunks == 1; for
+        # chunks > 1, where ``fn`` runs a ``chunks``-th of the steps per call continuing
+        # from where the last call stopped (``prepare`` runs once), the next window,
+        # ``copies`` times (as many control steps as the copies make together).
         rates, ratios = [], []
-        partner = functools.partial(raw, raw_steps)
+        window = steps if chunks == 1 else chunk
         if prepare is not None and chunks > 1:
             prepare()
+        replay.restart()
         for _ in range(repeats * chunks):
-            if prepare is not None and chunks == 1:
-                prepare()
-            r_raw = _median_rate(partner, 1)
+            if chunks == 1:
+                replay.restart()
+                if prepare is not None:
+                    prepare()
+            r_raw = _median_rate(functools.partial(replay.run, window, copies), 1)
             r = _median_rate(fn, 1)
             raw_runs.append(r_raw)
             rates.append(r)
@@ -176,7 +236,19 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
         paired_ratio[key] = float(statistics.median(ratios))
         return float(statistics.median(rates))
 
-    _median_rate(raw, 1)  # warm-up
+    chunk = max(10, steps // VEC_CHUNKS)
+    replay.run(steps)  # warm-up
+    # For reference: raw stepping of one simulation left running (it comes to rest on
+    # its joint limits, where MuJoCo's step is cheaper than along the trajectory).
+    m, d = env.physics.model, env.physics.data
+
+    def at_rest() -> int:
+        for _ in range(steps * n_sub):
+            mujoco.mj_step(m, d)
+        return steps
+
+    at_rest()
+    res["raw_at_rest_per_s"] = paired(at_rest, "raw_at_rest")
     bar.update()
 
     def env_loop(e: Any) -> Callable[[], int]:
@@ -200,7 +272,6 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
     # The vector env: each copy steps as often as the single env above, in VEC_CHUNKS
     # runs that continue one another (a run of all copies lasts about as long as a raw
     # run then); the reset of all copies happens before the clock.
-    chunk = max(10, steps // VEC_CHUNKS)
     for key, scen in (("vec_nominal", "nominal"), ("vec_paper", "paper")):
         venv = gym.make_vec("ExoFault-v0", num_envs=vec_envs, scenario=scen,
                             terminate_on_fall=False)
@@ -213,7 +284,7 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
 
         res[f"{key}_per_s"] = paired(vec_run, key, chunks=VEC_CHUNKS,
                                      prepare=functools.partial(venv.reset, seed=0),
-                                     raw_steps=chunk * vec_envs)
+                                     copies=vec_envs)
         if key == "vec_nominal":
             # The plants alone: MuJoCo's batch step of every copy (the right-stance bank,
             # which holds every copy after a reset), the floor of a vector-env step.
@@ -226,7 +297,7 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
 
             res["vec_physics_per_s"] = paired(plant_run, "vec_physics", chunks=VEC_CHUNKS,
                                               prepare=functools.partial(venv.reset, seed=0),
-                                              raw_steps=chunk * vec_envs)
+                                              copies=vec_envs)
         venv.close()
         bar.update()
     res["vec_envs"] = vec_envs
@@ -301,7 +372,7 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
 
         res[f"closed_vec_{name}_per_s"] = paired(vec_loop, f"closed_vec_{name}",
                                                  prepare=start, chunks=VEC_CHUNKS,
-                                                 raw_steps=chunk * vec_envs)
+                                                 copies=vec_envs)
         res[f"closed_vec_{name}_policy_us"] = float(statistics.median(state["policy_us"]))
         venv.close()
         bar.update()
@@ -396,12 +467,18 @@ def to_markdown(res: dict[str, Any], command: str) -> str:
         "control steps/s, the reference for the ratios below. Rates are medians of "
         "repeated runs; each run is paired with a raw-physics run just before it and a "
         "ratio is the median of the pairs' ratios, so a burst of load from elsewhere "
-        "moves both sides of a pair. A vector-env measurement splits each repeat into "
-        f"{VEC_CHUNKS} runs that continue one another, each paired with a raw run of as "
-        "many control steps as its copies make together.",
+        "moves both sides of a pair. The raw run steps the plant model alone (zero "
+        "control) from the state the env resets to, over the same stretch of simulated "
+        "time as the run it is paired with, because MuJoCo's cost per step depends on "
+        "the state (the constraints in force). A vector-env measurement splits each "
+        f"repeat into {VEC_CHUNKS} runs that continue one another, each paired with the "
+        "raw run of the same window, repeated once per copy (as many control steps as "
+        "the copies make together).",
         "",
         "| measurement | per second | ratio to raw physics | target | |",
         "|---|---:|---:|---:|---|",
+        row("raw physics of one simulation left running (at rest on its joint limits), "
+            "control steps", res["raw_at_rest_per_s"], r["raw_at_rest"], None),
         row("env.step, nominal, zero torque", res["env_nominal_per_s"], r["env_nominal"],
             TARGETS["env_nominal"]),
         row("env.step, nominal, through gym.make's wrappers", res["env_nominal_wrapped_per_s"],

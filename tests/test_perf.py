@@ -24,3 +24,43 @@ def test_perf_measures_every_row_and_renders_them() -> None:
     verdict = "met" if ratios["closed_vec_aftc"] >= TARGETS["closed_aftc"] else "missed"
     assert (f"AFTC closed-loop target (35%) is {verdict} per copy over 2 copies "
             f"({ratios['closed_vec_aftc']:.1%})") in text
+
+
+def test_raw_replay_steps_the_window_of_the_run_it_is_paired_with() -> None:
+    """The raw partner starts from the env's reset state with zero control; a window
+    repeated for several copies ends where one pass of it ends, and the next window
+    continues from there; restart goes back to the start."""
+    import gymnasium as gym
+    import mujoco
+
+    from exo_gym.perf import RawReplay
+
+    env = gym.make("ExoFault-v0").unwrapped
+    env.reset(seed=0)
+    m, d = env.physics.model, env.physics.data
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+
+    def state(data: mujoco.MjData) -> np.ndarray:
+        out = np.empty(mujoco.mj_stateSize(m, spec))
+        mujoco.mj_getState(m, data, out, spec)
+        return out
+
+    once, thrice = RawReplay(m, d, 2), RawReplay(m, d, 2)
+    assert once.run(5) == 10 and thrice.run(5, copies=3) == 30
+    np.testing.assert_array_equal(state(once.data), state(thrice.data))
+    assert once.data.time > 0.0
+    # Zero control and applied force from the reset state: mj_step alone.
+    ref = mujoco.MjData(m)
+    mujoco.mj_setState(m, ref, state(d), spec)
+    ref.ctrl[:] = 0.0
+    ref.qfrc_applied[:] = 0.0
+    for _ in range(10):
+        mujoco.mj_step(m, ref)
+    np.testing.assert_array_equal(state(once.data), state(ref))
+    once.run(5)
+    thrice.run(5, copies=2)
+    np.testing.assert_array_equal(state(once.data), state(thrice.data))
+    once.restart()
+    assert once.data.time == d.time and not once.data.ctrl.any()
+    np.testing.assert_array_equal(once.data.qpos, d.qpos)
+    env.close()
