@@ -10,7 +10,7 @@ Measured:
 1. raw physics: ``mj_step`` calls per second on the env's plant model, with zero
    control from the state the env resets to, over the same stretch of simulated time
    as the run it is paired with (:class:`RawReplay`: MuJoCo's cost per step depends on
-   the state); for reference also one simulation left running, at rest;
+   the state); for reference also one simulation left running until it is at rest;
 2. ``env.step`` per second (zero torque): nominal scenario, and the ``paper`` scenario;
    the same per copy of the vector env (``gym.make_vec``, ``--vec-envs`` copies);
 3. closed loop (``policy.predict`` + ``env.step``) per second for ctc, smc, pftc, aftc,
@@ -238,8 +238,8 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
 
     chunk = max(10, steps // VEC_CHUNKS)
     replay.run(steps)  # warm-up
-    # For reference: raw stepping of one simulation left running (it comes to rest on
-    # its joint limits, where MuJoCo's step is cheaper than along the trajectory).
+    # For reference: raw stepping of one simulation left running until it is at rest on
+    # its joint limits (60 s of simulated time first), against the trajectory's.
     m, d = env.physics.model, env.physics.data
 
     def at_rest() -> int:
@@ -247,7 +247,8 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
             mujoco.mj_step(m, d)
         return steps
 
-    at_rest()
+    for _ in range(round(60.0 / env.dt) * n_sub):
+        mujoco.mj_step(m, d)
     res["raw_at_rest_per_s"] = paired(at_rest, "raw_at_rest")
     bar.update()
 
@@ -477,8 +478,8 @@ def to_markdown(res: dict[str, Any], command: str) -> str:
         "",
         "| measurement | per second | ratio to raw physics | target | |",
         "|---|---:|---:|---:|---|",
-        row("raw physics of one simulation left running (at rest on its joint limits), "
-            "control steps", res["raw_at_rest_per_s"], r["raw_at_rest"], None),
+        row("raw physics of one simulation left running 60 s and on (at rest on its "
+            "joint limits), control steps", res["raw_at_rest_per_s"], r["raw_at_rest"], None),
         row("env.step, nominal, zero torque", res["env_nominal_per_s"], r["env_nominal"],
             TARGETS["env_nominal"]),
         row("env.step, nominal, through gym.make's wrappers", res["env_nominal_wrapped_per_s"],
