@@ -132,7 +132,10 @@ def compare_with_sync(n: int, steps: int, seed: int = 5, shape: Shaper | None = 
     run covered: per step the resetting mask, stances, flags, fault activity.
     """
     vec = ExoFaultVectorEnv(n, **kwargs)
-    ref = SyncVectorEnv([lambda: ExoFaultEnv(**kwargs) for _ in range(n)])
+    scenarios = kwargs.get("scenario", "nominal")
+    per_copy = scenarios if isinstance(scenarios, list) else [scenarios] * n
+    ref = SyncVectorEnv([lambda sc=sc: ExoFaultEnv(**{**kwargs, "scenario": sc})
+                         for sc in per_copy])
     obs, info = vec.reset(seed=seed)
     obs_r, info_r = ref.reset(seed=seed)
     assert_same(obs, obs_r, "reset/obs")
@@ -260,6 +263,44 @@ def test_desynchronised_autoreset_and_mixed_stances_equal_sync() -> None:
 
 
 # ---------------------------------------------------------------------- 3. seeds
+def _short(name: str, duration: float, **extra: Any) -> Scenario:
+    """A card of ``name`` cut to ``duration`` s (faults moved into it)."""
+    d = load_scenario(name).to_dict()
+    for f in d.get("faults", []):
+        f["onset"] = min(float(f["onset"]), duration / 2)
+    return Scenario.from_dict({**d, "name": f"{name}_short", "duration": duration, **extra})
+
+
+def test_copies_with_their_own_scenarios_equal_sync() -> None:
+    """One scenario per copy (faults, noise, uncertainty, a wearer's own intent, two
+    durations): the same bits as single envs of those scenarios, past each copy's own
+    end and autoreset."""
+    scenarios = [_short("nominal", 0.3), _short("paper", 0.4), _short("knee_loe50", 0.3),
+                 _short("tune_uncertainty", 0.4), _wearer_variability(), "nominal"]
+    scenarios[4] = Scenario.from_dict({**scenarios[4].to_dict(), "duration": 0.35})
+    scenarios[5] = _short("nominal", 0.4)
+    log = compare_with_sync(6, 900, seed=2, scenario=scenarios)
+    ends = np.argmax(log["trunc"], axis=0)
+    assert len(set(ends.tolist())) > 1  # the copies end at different steps
+    assert log["fault"].any()
+
+
+def test_per_copy_scenarios_are_exposed_and_checked() -> None:
+    vec = ExoFaultVectorEnv(2, scenario=["nominal", "paper"], duration=0.1)
+    assert [s.name for s in vec.scenarios] == ["nominal", "paper"]
+    assert vec.scenario is None
+    vec.close()
+    same = ExoFaultVectorEnv(2, scenario=["paper", "paper"], duration=0.1)
+    assert same.scenario is not None and same.scenario.name == "paper"
+    same.close()
+    with pytest.raises(ValueError, match="scenario must be one scenario or a list of num_envs=3"):
+        ExoFaultVectorEnv(3, scenario=["nominal", "paper"])
+    stiff = Scenario.from_dict({**load_scenario("nominal").to_dict(), "name": "stiff",
+                                "human": {"cuff_stiffness": 9000.0}})
+    with pytest.raises(ValueError, match="cuff stiffness and damping"):
+        ExoFaultVectorEnv(2, scenario=["nominal", stiff])
+
+
 def test_reset_seed_s_seeds_copy_i_with_s_plus_i_and_lists_of_seeds() -> None:
     """reset(seed=s) makes copy i the single env reset with seed s + i; a list of seeds
     gives each copy its own (the plants of tune_uncertainty differ per seed)."""

@@ -59,7 +59,7 @@ def _early_bias() -> Scenario:
         "human": {"stride_time_cv": 0.0, "amplitude_cv": 0.0}})
 
 
-def run_pair(name: str, scenario: str | Scenario, n: int, steps: int, seed: int = 3,
+def run_pair(name: str, scenario: str | Scenario | list, n: int, steps: int, seed: int = 3,
              duration: float | None = None, resets: dict[int, list[int]] | None = None,
              **opts: Any) -> tuple[Any, list[Any], dict[str, int]]:
     """Drive ``make_vector(name)`` on a vector env and ``make(name)`` on ``n`` single envs
@@ -67,12 +67,12 @@ def run_pair(name: str, scenario: str | Scenario, n: int, steps: int, seed: int 
 
     ``resets`` maps a step to copies reset (env and controller) before it.
     """
-    if scenario == "early_hip_bias":
-        scenario = _early_bias()
-    kw: dict[str, Any] = {"scenario": scenario, "terminate_on_fall": False,
+    per_copy = scenario if isinstance(scenario, list) else [scenario] * n
+    per_copy = [_early_bias() if sc == "early_hip_bias" else sc for sc in per_copy]
+    kw: dict[str, Any] = {"terminate_on_fall": False,
                           "duration": duration if duration is not None else steps / 1000 + 1}
-    venv = gym.make_vec("ExoFault-v0", num_envs=n, **kw)
-    envs = [gym.make("ExoFault-v0", **kw).unwrapped for _ in range(n)]
+    venv = gym.make_vec("ExoFault-v0", num_envs=n, scenario=per_copy, **kw)
+    envs = [gym.make("ExoFault-v0", scenario=sc, **kw).unwrapped for sc in per_copy]
     vec = controllers.make_vector(name, venv, **opts)
     singles = [controllers.make(name, e, **opts) for e in envs]
     obs, _ = venv.reset(seed=seed)
@@ -123,6 +123,33 @@ def test_aftc_rows_equal_single_controllers(scenario: str) -> None:
         assert np.all(np.isfinite(vec.diagnostics()["detection_time"]))
         assert all(j is not None for j in vec.diagnostics()["isolated_joint"])
         assert vec.friction.frozen.all()
+
+
+def test_aftc_over_copies_of_different_scenarios_takes_each_copys_thresholds() -> None:
+    """Copies of a clean and a noisy card: each copy detects with the threshold set of
+    its own card's operating condition, as a single AFTC on that card does."""
+    vec, singles, _ = run_pair("aftc", ["early_hip_bias", "paper", "nominal"], 3, 1200)
+    assert list(vec.fdi_noisy) == [s.fdi_noisy for s in singles] == [False, True, False]
+    assert _same(vec.fdi.thresholds, np.array([s.fdi.thresholds for s in singles]))
+    _assert_diagnostics(vec, singles)
+    assert np.isfinite(vec.diagnostics()["detection_time"][0])
+
+
+def test_fault_detector_copies_with_their_own_thresholds() -> None:
+    rng = np.random.default_rng(2)
+    thr = np.array([np.full(N_JOINTS, v) for v in (3.0, 5.0, 8.0)])
+    many = FaultDetectorVector(3, thr, 0.02, 0.1, 1e-3, 10.0)
+    ones = [FaultDetector(t, 0.02, 0.1, 1e-3, 10.0) for t in thr]
+    for k in range(400):
+        fault = rng.normal(0.0, 1.0, (3, N_JOINTS)) + np.where(k >= 150, 6.0, 0.0)
+        many.update(fault, np.full(3, k * 1e-3))
+        for i, o in enumerate(ones):
+            o.update(fault[i], k * 1e-3)
+        assert _same(many.flags, np.array([o.flags for o in ones]))
+    assert list(many.isolated_joint) == [o.isolated_joint for o in ones]
+    assert np.isfinite(many.detection_time[:2]).all() and np.isnan(many.detection_time[2])
+    with pytest.raises(ValueError, match=r"thresholds must have shape \(7,\) or \(3, 7\)"):
+        FaultDetectorVector(3, thr[:2], 0.02, 0.1, 1e-3, 10.0)
 
 
 def test_pftc_rows_equal_single_controllers() -> None:

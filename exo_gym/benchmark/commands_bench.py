@@ -18,6 +18,8 @@ import argparse
 import os
 from typing import Any
 
+from exo_gym.benchmark.spec import DEFAULT_BATCH, MAX_BATCH
+
 DEFAULT_OUT = "results/bench"
 DEFAULT_ENV_ID = "ExoFault-v0"
 
@@ -69,6 +71,10 @@ def add_common(parser: argparse.ArgumentParser, out_default: str, workers_defaul
                         help=f"result directory (default {out_default})")
     parser.add_argument("--workers", type=int, default=workers_default, metavar="N",
                         help=f"parallel episodes (default {workers_default})")
+    parser.add_argument("--batch", type=int, default=DEFAULT_BATCH, metavar="N",
+                        help="most episodes of a controller run together on one vector env "
+                             f"(1 to {MAX_BATCH}; 1: one by one; the numbers are the same; "
+                             f"default {DEFAULT_BATCH})")
     parser.add_argument("--executor", choices=("local", "ray"), default="local",
                         help="local processes (default) or Ray")
     parser.add_argument("--address", default=None, metavar="A",
@@ -96,6 +102,8 @@ def check_common(args: argparse.Namespace) -> None:
     """Validate the shared options (clear ValueErrors)."""
     if args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    if not 1 <= args.batch <= MAX_BATCH:
+        raise ValueError(f"--batch must be in [1, {MAX_BATCH}], got {args.batch}")
     if args.duration is not None and args.duration <= 0:
         raise ValueError(f"--duration must be > 0 s, got {args.duration}")
     if args.address and args.executor != "ray":
@@ -134,7 +142,7 @@ def run(args: argparse.Namespace) -> int:
     df = run_sweep(policies, scenarios, seeds, os.fspath(args.out), env_kwargs=env_kwargs(args),
                    env_id=args.env_id, workers=args.workers, executor=args.executor,
                    address=args.address, trace_seeds=args.trace_seed or (),
-                   progress=not args.no_progress)
+                   progress=not args.no_progress, batch=args.batch)
     print_table(df, HEADLINE)
     print(f"{len(df)} episodes in {args.out}")
     return 0

@@ -192,7 +192,8 @@ def run(args: argparse.Namespace) -> int:
     policies = [PolicySpec.parse(p) for p in names]
     df = run_sweep(policies, scenarios, seeds, os.fspath(args.out), env_kwargs=env_kwargs(args),
                    env_id=args.env_id, workers=args.workers, executor=args.executor,
-                   address=args.address, trace_seeds=seeds[:1], progress=not args.no_progress)
+                   address=args.address, trace_seeds=seeds[:1], progress=not args.no_progress,
+                   batch=args.batch)
     scenario_names = sorted(df["scenario"].unique()) if len(df) else []
     prov = provenance(args, args.suite, seeds, [p.label for p in policies], scenario_names)
     ground = registered_ground(args.env_id, env_kwargs(args))

@@ -7,14 +7,14 @@ This is what every executor runs in its workers, so it takes only picklable argu
 from __future__ import annotations
 
 import importlib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
 from exo_gym.benchmark.metrics import compute_metrics
 from exo_gym.benchmark.record import EpisodeRecord
-from exo_gym.benchmark.runner import rollout
+from exo_gym.benchmark.runner import rollout, rollout_vector
 from exo_gym.benchmark.spec import SB3_PREFIX, PolicySpec
 from exo_gym.controllers import registered_ground
 
@@ -204,3 +204,90 @@ def run_episode(
         :data:`~exo_gym.benchmark.metrics.METRIC_NAMES` -> value.
     """
     return execute(policy_spec, scenario, seed, env_kwargs, env_id)["metrics"]
+
+
+def batchable(spec: PolicySpec, env_id: str = DEFAULT_ENV_ID,
+              env_kwargs: Mapping[str, Any] | None = None) -> bool:
+    """Whether a policy's episodes can run together over the copies of a vector env.
+
+    True for a controller with a form over copies (``exo_gym.controllers.make_vector``:
+    ``ctc``, ``smc``, ``pftc``, ``aftc``) on ``ExoFault-v0`` with pinned ground and no
+    rendering; their episodes are then the same, bit for bit, as one by one.
+    """
+    if spec.name.startswith(SB3_PREFIX) or ":" in spec.name or env_id != DEFAULT_ENV_ID:
+        return False
+    kwargs = dict(env_kwargs or {})
+    if kwargs.get("ground", "pinned") != "pinned" or kwargs.get("render_mode") is not None:
+        return False
+    from exo_gym import controllers
+
+    return spec.name in controllers.available_vector()
+
+
+def execute_batch(
+    spec: PolicySpec,
+    scenarios: Sequence[Any],
+    seeds: Sequence[int],
+    env_kwargs: Mapping[str, Any] | None = None,
+    env_id: str = DEFAULT_ENV_ID,
+    traces: Sequence[bool] | None = None,
+) -> list[dict[str, Any]]:
+    """Run the episodes of (scenario, seed) pairs together on one vector env.
+
+    One ``gym.make_vec(env_id, num_envs=n, scenario=[...])`` and one controller over
+    its copies (:func:`exo_gym.controllers.make_vector`) run every episode; result
+    ``i`` is what :func:`execute` returns for ``scenarios[i]``, ``seeds[i]``.
+
+    Parameters
+    ----------
+    spec : PolicySpec
+        A policy for which :func:`batchable` is True.
+    scenarios : sequence of str or Scenario
+        Each episode's scenario; their cards must share the wearer's cuff parameters.
+    seeds : sequence of int
+        Each episode's seed, as long as ``scenarios``.
+    env_kwargs : mapping, optional
+        Further ``gym.make_vec`` keyword arguments, shared by the episodes.
+    env_id : str, default "ExoFault-v0"
+    traces : sequence of bool, optional
+        Which episodes also return their compact trace.
+
+    Returns
+    -------
+    list of dict
+        As :func:`execute`, one per episode, in order.
+    """
+    import gymnasium as gym
+
+    import exo_gym  # noqa: F401  (registers ExoFault-v0)
+    from exo_gym import controllers
+
+    n = len(scenarios)
+    if n < 1 or len(seeds) != n:
+        raise ValueError(f"scenarios and seeds must be non-empty and of one length, got "
+                         f"{n} and {len(seeds)}")
+    if not batchable(spec, env_id, env_kwargs):
+        raise ValueError(f"policy {spec.name!r} on {env_id} with {dict(env_kwargs or {})} "
+                         "has no form over copies: run its episodes with execute")
+    traces = [False] * n if traces is None else list(traces)
+    ground = registered_ground(env_id, env_kwargs)
+    kwargs = {**policy_env_kwargs(spec, ground), **dict(env_kwargs or {})}
+    venv = gym.make_vec(env_id, num_envs=n, scenario=list(scenarios), **kwargs)
+    try:
+        policy = controllers.make_vector(spec.name, venv, **dict(spec.params))
+        names = [sc if isinstance(sc, str) else str(getattr(sc, "name", "")) for sc in scenarios]
+        records = rollout_vector(policy, venv, list(seeds), metas=[
+            {"policy": spec.name, "label": spec.label, "scenario": str(name)} for name in names])
+    finally:
+        venv.close()
+    out = []
+    for record, trace in zip(records, traces, strict=True):
+        meta = {
+            "uses_ground_truth": record.meta["uses_ground_truth"],
+            "n_steps": record.n_steps,
+            "dt": record.meta["dt"],
+            "fault_onsets": [list(o) for o in record.meta["fault_onsets"]],
+        }
+        out.append({"metrics": compute_metrics(record), "meta": meta,
+                    "trace": compact_trace(record) if trace else None})
+    return out

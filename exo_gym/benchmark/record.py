@@ -285,3 +285,185 @@ class Recorder:
         """
         data = {k: c.data[: self._n].copy() for k, c in self._cols.items() if c.data is not None}
         return EpisodeRecord(data=data, meta=dict(meta or {}))
+
+
+class _BatchColumn:
+    """One column of ``n`` copies, ``(capacity, n, *value_shape)``; allocated on the first
+    value that is not ``None`` in some copy."""
+
+    __slots__ = ("data", "fill", "first", "kind")
+
+    def __init__(self, n: int) -> None:
+        self.data: np.ndarray | None = None
+        self.kind = ""  # "num", "bool", "str" (as _Column)
+        self.fill: Any = None
+        # First step with a value (not None) per copy; a copy whose episode ends before
+        # it has no such column, as a single Recorder would not.
+        self.first = np.full(n, np.iinfo(np.int64).max, dtype=np.int64)
+
+    def allocate(self, sample: Any, n: int, capacity: int) -> None:
+        probe = _Column()
+        probe.allocate(sample, 1)
+        self.kind, self.fill = probe.kind, probe.fill
+        shape = np.shape(sample)
+        assert probe.data is not None
+        self.data = np.full((capacity, n, *shape), self.fill, dtype=probe.data.dtype)
+
+    def grow(self, capacity: int) -> None:
+        assert self.data is not None
+        new = np.full((capacity, *self.data.shape[1:]), self.fill, dtype=self.data.dtype)
+        new[: self.data.shape[0]] = self.data
+        self.data = new
+
+
+class BatchRecorder:
+    """Collects ``n`` episodes stepped together (a vector env) into batched columns.
+
+    Copy ``i``'s :class:`EpisodeRecord` (:meth:`finish`) holds the same columns, dtypes
+    and values as a :class:`Recorder` fed copy ``i``'s observations, actions, ``info``
+    and diagnostics one step at a time: numbers as float64, flags as bool, strings as
+    objects, ``None`` as NaN, False or ``""`` after a column's first value, and no column
+    for a key that never had a value within the copy's episode.
+
+    Parameters
+    ----------
+    n : int
+        Number of copies (>= 1).
+    capacity : int
+        Initial number of rows (grown by doubling).
+    none_as_nan : iterable of str
+        Diagnostics keys whose NaN entries stand for ``None`` in the single policy's
+        diagnostics (a vector controller's ``detection_time``).
+
+    Notes
+    -----
+    The batched ``info`` is gymnasium's ``SyncVectorEnv`` layout: each value has a
+    leading axis of copies; its ``_key`` masks are not recorded. Object arrays hold a
+    copy's value per element: ``None``, a string, or a tuple (stored along a trailing
+    axis, as a :class:`Recorder` stores a tuple).
+    """
+
+    def __init__(self, n: int, capacity: int = 1024, none_as_nan: Any = ()) -> None:
+        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
+            raise ValueError(f"n must be an int >= 1, got {n!r}")
+        if capacity < 1:
+            raise ValueError(f"capacity must be >= 1, got {capacity}")
+        self.n = int(n)
+        self._capacity = int(capacity)
+        self._cols: dict[str, _BatchColumn] = {}
+        self._n = 0
+        self._none_nan = frozenset(f"diag.{k}" for k in none_as_nan)
+
+    def _put(self, name: str, value: Any) -> None:
+        col = self._cols.get(name)
+        if col is None:
+            col = self._cols[name] = _BatchColumn(self.n)
+        k = self._n
+        if type(value) is np.ndarray and value.dtype != object:
+            if name in self._none_nan:
+                missing = np.isnan(value)
+                if missing.all():
+                    return
+                if col.data is None:
+                    col.allocate(value[np.flatnonzero(~missing)[0]], self.n, self._capacity)
+                col.first[~missing & (col.first > k)] = k
+            elif col.data is None:
+                col.allocate(value[0], self.n, self._capacity)
+                col.first[:] = k
+            col.data[k] = value  # type: ignore[index]
+            return
+        items = list(value)
+        if len(items) != self.n:
+            raise ValueError(f"info/diagnostics value {name!r} must have {self.n} rows, got "
+                             f"{len(items)}")
+        present = [x is not None for x in items]
+        if not any(present):
+            return
+        if col.data is None:
+            col.allocate(items[present.index(True)], self.n, self._capacity)
+        first = col.first
+        row = col.data[k]  # type: ignore[index]
+        for i, x in enumerate(items):
+            if x is None:
+                row[i] = col.fill
+                continue
+            if first[i] > k:
+                first[i] = k
+            row[i] = x
+
+    def _mapping(self, mapping: Mapping[str, Any], prefix: str, flatten: bool) -> None:
+        for key, value in mapping.items():
+            if key.startswith("_"):
+                continue  # a SyncVectorEnv mask
+            if flatten and isinstance(value, Mapping):
+                for sub, v in value.items():
+                    if not sub.startswith("_"):
+                        self._put(f"{prefix}{key}.{sub}", v)
+            else:
+                self._put(f"{prefix}{key}", value)
+
+    def add(
+        self,
+        obs: np.ndarray,
+        action: np.ndarray,
+        info: Mapping[str, Any],
+        diagnostics: Mapping[str, Any] | None = None,
+        reward: np.ndarray | None = None,
+    ) -> None:
+        """Record one step of every copy.
+
+        Parameters
+        ----------
+        obs : ndarray, shape (n, n_obs)
+            The observations the policy acted on.
+        action : ndarray, shape (n, 7)
+            The actions (N m).
+        info : mapping
+            The vector env's batched ``info`` after the step.
+        diagnostics : mapping, optional
+            The vector policy's diagnostics (each value with a leading axis of copies).
+        reward : ndarray, shape (n,), optional
+            The step's rewards.
+        """
+        if self._n == self._capacity:
+            self._capacity *= 2
+            for col in self._cols.values():
+                if col.data is not None:
+                    col.grow(self._capacity)
+        self._put("obs", np.asarray(obs, dtype=np.float64))
+        self._put("action", np.asarray(action, dtype=np.float64))
+        if reward is not None:
+            self._put("reward", np.asarray(reward, dtype=np.float64))
+        self._mapping(info, "", True)
+        if diagnostics:
+            self._mapping(diagnostics, "diag.", False)
+        self._n += 1
+
+    def finish(self, lengths: Any, metas: Any = None) -> list[EpisodeRecord]:
+        """Each copy's record, cut to its own episode length.
+
+        Parameters
+        ----------
+        lengths : sequence of int, shape (n,)
+            Recorded steps of each copy's episode (its last step included).
+        metas : sequence of mapping, optional
+            Each copy's metadata (see :class:`EpisodeRecord`).
+
+        Returns
+        -------
+        list of EpisodeRecord
+            One per copy, in copy order.
+        """
+        lengths = [int(v) for v in lengths]
+        if len(lengths) != self.n or min(lengths) < 0 or max(lengths) > self._n:
+            raise ValueError(f"lengths must be {self.n} ints in [0, {self._n}], got {lengths}")
+        metas = list(metas) if metas is not None else [{}] * self.n
+        out = []
+        for i, m in enumerate(lengths):
+            data = {}
+            for key, col in self._cols.items():
+                if col.data is None or col.first[i] >= m:
+                    continue
+                data[key] = col.data[:m, i].copy()
+            out.append(EpisodeRecord(data=data, meta=dict(metas[i])))
+        return out

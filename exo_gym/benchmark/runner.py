@@ -9,6 +9,12 @@ the stable-baselines3 calling convention::
 
 ``observe_info`` is how an oracle (``uses_ground_truth = True``) receives ground truth;
 it is a no-op for every honest policy, and the record says which kind ran.
+
+:func:`rollout_vector` runs the episodes of several (scenario, seed) pairs at once: a
+policy over copies (``exo_gym.controllers.make_vector``) on the vector env
+(``gym.make_vec("ExoFault-v0", num_envs=n, scenario=[...])``), recorded by a
+:class:`~exo_gym.benchmark.record.BatchRecorder`. Copy ``i``'s record is the one
+:func:`rollout` gives for its scenario and seed, column for column and bit for bit.
 """
 
 from __future__ import annotations
@@ -20,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from exo_gym.benchmark.record import EpisodeRecord, Recorder
+from exo_gym.benchmark.record import BatchRecorder, EpisodeRecord, Recorder
 from exo_gym.joints import JOINT_NAMES
 
 FaultOnset = tuple[str, float, str, str]
@@ -139,3 +145,98 @@ def rollout(
     }
     info_meta.update(meta or {})
     return recorder.finish(info_meta)
+
+
+def rollout_vector(
+    policy: Any,
+    venv: Any,
+    seeds: Any,
+    record_diagnostics: bool = True,
+    *,
+    metas: Any = None,
+) -> list[EpisodeRecord]:
+    """Run one episode per copy of a vector env and record every step of each.
+
+    Parameters
+    ----------
+    policy : object
+        A policy over the copies: ``reset()``, ``predict(obs (n, n_obs), state,
+        episode_start (n,)) -> (actions (n, 7), state)``; optionally ``diagnostics()``
+        (values with a leading axis of copies) and ``diagnostics_none_as_nan`` (keys
+        whose NaN stands for the single policy's ``None``).
+    venv : gymnasium.vector.VectorEnv
+        ``gym.make_vec("ExoFault-v0", num_envs=n, ...)`` (next-step autoreset).
+    seeds : sequence of int, shape (n,)
+        Copy ``i``'s episode seed (non-negative).
+    record_diagnostics : bool, default True
+        Record the policy's diagnostics each step.
+    metas : sequence of mapping, optional
+        Extra metadata of each copy's record (``policy``, ``label``, ``scenario``...).
+
+    Returns
+    -------
+    list of EpisodeRecord
+        Copy ``i``'s record equals ``rollout(single_policy, single_env, seeds[i])`` for
+        copy ``i``'s scenario. Every copy's episode ends at its own termination or
+        truncation; copies that end early are stepped on (autoreset) but not recorded.
+    """
+    n = int(venv.num_envs)
+    seeds = list(seeds)
+    if len(seeds) != n:
+        raise ValueError(f"seeds must hold num_envs={n} seeds, got {len(seeds)}")
+    for s in seeds:
+        if isinstance(s, bool) or not isinstance(s, int | np.integer) or s < 0:
+            raise ValueError(f"seeds must be non-negative ints, got {s!r}")
+    seeds = [int(s) for s in seeds]
+    metas = list(metas) if metas is not None else [{}] * n
+    if len(metas) != n:
+        raise ValueError(f"metas must hold num_envs={n} mappings, got {len(metas)}")
+    start = time.perf_counter()
+    obs, _ = venv.reset(seed=seeds)
+    policy.reset()
+    base = venv.unwrapped
+    copies = list(getattr(base, "envs", ()))
+    onsets = [fault_onsets(e) for e in copies] if copies else [[] for _ in range(n)]
+    steps = getattr(base, "_n_steps", None)
+    capacity = int(np.max(steps)) + 1 if steps is not None else 1024
+    recorder = BatchRecorder(n, capacity, getattr(policy, "diagnostics_none_as_nan", ()))
+    diagnostics = getattr(policy, "diagnostics", None) if record_diagnostics else None
+    lengths = np.zeros(n, dtype=np.int64)
+    terminated_at = np.zeros(n, dtype=bool)
+    running = np.ones(n, dtype=bool)
+    starts = np.zeros(n, dtype=bool)
+    ended = np.zeros(n, dtype=bool)
+    k = 0
+    while running.any():
+        action, _ = policy.predict(obs, episode_start=starts, deterministic=True)
+        diag = diagnostics() if diagnostics is not None else None
+        next_obs, reward, terminated, truncated, info = venv.step(action)
+        recorder.add(obs, action, info, diag, reward)
+        k += 1
+        done = (terminated | truncated) & running
+        lengths[done] = k
+        terminated_at |= terminated & running
+        running &= ~done
+        starts, ended = ended, terminated | truncated
+        obs = next_obs
+    wall = (time.perf_counter() - start) / n
+    structure = getattr(base, "observation_structure", {})
+    name = str(getattr(policy, "name", type(policy).__name__))
+    out_metas = []
+    for i in range(n):
+        scenario = copies[i].scenario if copies else getattr(base, "scenario", "")
+        meta: dict[str, Any] = {
+            "policy": name,
+            "scenario": str(getattr(scenario, "name", scenario)),
+            "seed": seeds[i],
+            "dt": float(base.dt),
+            "fault_onsets": onsets[i],
+            "joint_names": tuple(JOINT_NAMES),
+            "uses_ground_truth": bool(getattr(policy, "uses_ground_truth", False)),
+            "observation_structure": {k: (s.start, s.stop) for k, s in structure.items()},
+            "terminated": bool(terminated_at[i]),
+            "wall_time_s": wall,
+        }
+        meta.update(metas[i] or {})
+        out_metas.append(meta)
+    return recorder.finish(lengths, out_metas)

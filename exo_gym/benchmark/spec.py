@@ -17,6 +17,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+DEFAULT_BATCH = 64
+"""Most episodes a sweep runs together on one vector env (``run_sweep(batch=...)``)."""
+MAX_BATCH = 4096
+"""Largest accepted ``batch``."""
+
 SB3_PREFIX = "sb3:"
 
 

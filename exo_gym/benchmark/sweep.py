@@ -22,8 +22,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from exo_gym.benchmark.episode import DEFAULT_ENV_ID, execute
-from exo_gym.benchmark.spec import EpisodeKey, PolicySpec, code_version, stable_hash
+from exo_gym.benchmark.episode import DEFAULT_ENV_ID, batchable, execute, execute_batch
+from exo_gym.benchmark.spec import (
+    DEFAULT_BATCH,
+    MAX_BATCH,
+    EpisodeKey,
+    PolicySpec,
+    code_version,
+    stable_hash,
+)
 from exo_gym.benchmark.store import ResultStore, load_results
 
 EXECUTORS = ("local", "ray")
@@ -45,10 +52,86 @@ class Task:
     trace: bool = False
 
 
+Outcome = tuple[Task, "dict[str, Any] | Exception"]
+
+
 def run_task(task: Task) -> tuple[Task, dict[str, Any]]:
     """Execute a task in whatever process runs it (the executors' work function)."""
     return task, execute(task.spec, task.scenario, task.key.seed, task.env_kwargs,
                          task.env_id, task.trace)
+
+
+def run_job(job: tuple[Task, ...]) -> list[Outcome]:
+    """Execute a job (the executors' work function): one task alone, or several that
+    share a policy and env settings together on one vector env.
+
+    Returns
+    -------
+    list of (Task, result or Exception)
+        One per task, in order. If a batch raises, its tasks are run again one by one,
+        so that the error is reported by the episode that raised it.
+    """
+    if len(job) == 1:
+        return [_run_safely(job[0])]
+    t0 = job[0]
+    try:
+        results = execute_batch(t0.spec, [t.scenario for t in job], [t.key.seed for t in job],
+                                t0.env_kwargs, t0.env_id, [t.trace for t in job])
+    except Exception:
+        return [_run_safely(t) for t in job]
+    return list(zip(job, results, strict=True))
+
+
+def _batch_key(task: Task) -> Any:
+    """Tasks with the same key can share a vector env (None: the task runs alone)."""
+    if not batchable(task.spec, task.env_id, task.env_kwargs):
+        return None
+    from exo_gym.faults import load_scenario
+
+    human = load_scenario(task.scenario).human
+    return (task.spec.name, task.spec.param_hash, task.spec.label, stable_hash(task.env_kwargs),
+            task.env_id, human.cuff_stiffness, human.cuff_damping)
+
+
+def jobs(tasks: Sequence[Task], batch: int = DEFAULT_BATCH,
+         workers: int = 1) -> list[tuple[Task, ...]]:
+    """Group a sweep's tasks into jobs for the executors.
+
+    Tasks whose policy has a form over copies (:func:`~exo_gym.benchmark.episode.batchable`)
+    and that share its parameters and the env settings go together, up to ``batch`` per
+    job, in groups of near-equal size, at least ``workers`` jobs per group when it has
+    that many tasks; every other task is a job of its own. Batched jobs come first (they
+    are the longest).
+
+    Parameters
+    ----------
+    tasks : sequence of Task
+    batch : int, default 64
+        Most tasks per job, 1 to 4096 (1: every task alone).
+    workers : int, default 1
+        Workers that will run the jobs.
+
+    Returns
+    -------
+    list of tuple of Task
+        Every task exactly once.
+    """
+    if isinstance(batch, bool) or not isinstance(batch, int) or not 1 <= batch <= MAX_BATCH:
+        raise ValueError(f"batch must be an int in [1, {MAX_BATCH}], got {batch!r}")
+    groups: dict[Any, list[Task]] = {}
+    alone: list[tuple[Task, ...]] = []
+    for t in tasks:
+        key = _batch_key(t) if batch > 1 else None
+        if key is None:
+            alone.append((t,))
+        else:
+            groups.setdefault(key, []).append(t)
+    batched: list[tuple[Task, ...]] = []
+    for group in groups.values():
+        parts = max(-(-len(group) // batch), min(workers, len(group)))
+        size = -(-len(group) // parts)
+        batched += [tuple(group[i:i + size]) for i in range(0, len(group), size)]
+    return batched + alone
 
 
 def scenario_identity(scenario: Any, env_id: str = DEFAULT_ENV_ID) -> tuple[str, str]:
@@ -142,9 +225,6 @@ def _record_extra(task: Task, result: Mapping[str, Any]) -> dict[str, Any]:
     }
 
 
-Outcome = tuple[Task, "dict[str, Any] | Exception"]
-
-
 def _run_safely(task: Task) -> Outcome:
     try:
         return run_task(task)
@@ -183,23 +263,26 @@ def local_pool(workers: int) -> cf.ProcessPoolExecutor:
                                   initializer=_init_worker, initargs=(_driver_designs(),))
 
 
-def _iter_results(tasks: list[Task], executor: Any, workers: int,
-                  address: str | None) -> Iterable[Outcome]:
-    """Yield (task, result or the exception it raised) as episodes finish."""
+def _iter_results(work: list[tuple[Task, ...]], executor: Any, workers: int,
+                  address: str | None) -> Iterable[list[Outcome]]:
+    """Yield each job's [(task, result or the exception it raised)] as jobs finish."""
     if isinstance(executor, cf.Executor):
-        futures = {executor.submit(run_task, t): t for t in tasks}
+        futures = {executor.submit(run_job, j): j for j in work}
         for fut in cf.as_completed(futures):
             # Read the exception without raising it: no chained tracebacks across episodes.
             exc = fut.exception()
-            yield (futures[fut], exc) if isinstance(exc, Exception) else fut.result()
+            if isinstance(exc, Exception):
+                yield [(t, exc) for t in futures[fut]]
+            else:
+                yield fut.result()
         return
     if executor == "local" and workers == 1:
-        for t in tasks:
-            yield _run_safely(t)
+        for j in work:
+            yield run_job(j)
         return
     if executor == "local":
         with local_pool(workers) as pool:
-            yield from _iter_results(tasks, pool, workers, address)
+            yield from _iter_results(work, pool, workers, address)
         return
     import ray
 
@@ -211,8 +294,8 @@ def _iter_results(tasks: list[Task], executor: Any, workers: int,
             ray.init(address=address, runtime_env=runtime_env)
         else:
             ray.init(num_cpus=workers, include_dashboard=False, runtime_env=runtime_env)
-    remote = ray.remote(num_cpus=1)(_run_safely)
-    pending = [remote.remote(t) for t in tasks]
+    remote = ray.remote(num_cpus=1)(run_job)
+    pending = [remote.remote(j) for j in work]
     while pending:
         ready, pending = ray.wait(pending, num_returns=1)
         yield ray.get(ready[0])
@@ -231,6 +314,7 @@ def run_sweep(
     address: str | None = None,
     trace_seeds: Iterable[int] = (),
     progress: bool = False,
+    batch: int = DEFAULT_BATCH,
 ) -> Any:
     """Run every missing episode of a sweep and store each as it finishes.
 
@@ -247,6 +331,11 @@ def run_sweep(
         Address of an existing Ray cluster (``executor="ray"`` only).
     progress : bool, default False
         Show a tqdm progress bar.
+    batch : int, default 64
+        Most episodes run together on one vector env (1 to 4096; 1 runs each alone):
+        the episodes of a controller with a form over copies that share its parameters
+        and the env settings (see :func:`jobs`). The stored numbers are the same bit
+        for bit for every ``batch``, executor and worker count.
 
     Returns
     -------
@@ -268,6 +357,7 @@ def run_sweep(
     wanted = {t.key.id for t in tasks}
     with ResultStore(out_dir) as store:
         todo = [t for t in tasks if not store.done(t.key)]
+        work = jobs(todo, batch, workers)
         bar = None
         if progress:
             from tqdm import tqdm
@@ -276,14 +366,15 @@ def run_sweep(
                        desc="episodes")
         errors: list[tuple[Task, Exception]] = []
         try:
-            for task, result in _iter_results(todo, executor, workers, address) if todo else ():
-                if isinstance(result, Exception):
-                    errors.append((task, result))
-                    continue
-                store.write(task.key, result["metrics"], _record_extra(task, result),
-                            result["trace"])
-                if bar is not None:
-                    bar.update(1)
+            for outcomes in _iter_results(work, executor, workers, address) if work else ():
+                for task, result in outcomes:
+                    if isinstance(result, Exception):
+                        errors.append((task, result))
+                        continue
+                    store.write(task.key, result["metrics"], _record_extra(task, result),
+                                result["trace"])
+                    if bar is not None:
+                        bar.update(1)
         finally:
             if bar is not None:
                 bar.close()

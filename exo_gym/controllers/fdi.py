@@ -312,7 +312,7 @@ def calibrate_scenario(scenario: str = "nominal", seeds: Iterable[int] = (0, 1, 
         from exo_gym.faults import load_scenario
 
         card = load_scenario(scenario)
-        noisy = _is_noisy(card)
+        noisy = is_noisy_card(card)
         store_thresholds(thr, target,
                          key="fdi_threshold_noisy" if noisy else "fdi_threshold",
                          scenario=scenario, seeds=seeds, margin=margin,
@@ -321,7 +321,7 @@ def calibrate_scenario(scenario: str = "nominal", seeds: Iterable[int] = (0, 1, 
     return thr
 
 
-def _is_noisy(card: Any) -> bool:
+def is_noisy_card(card: Any) -> bool:
     """True if a scenario card has torque or encoder noise or model uncertainty."""
     n, u = card.noise, card.uncertainty
     levels = [n.torque, n.encoder_std, u.mass, u.inertia, u.com, u.friction]
@@ -337,7 +337,7 @@ def is_noisy_scenario(env: Any) -> bool | None:
     card = getattr(getattr(env, "unwrapped", env), "scenario", None)
     if card is None or not hasattr(card, "noise") or not hasattr(card, "uncertainty"):
         return None
-    return _is_noisy(card)
+    return is_noisy_card(card)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -42,7 +42,7 @@ import numpy as np
 from exo_gym.controllers.aftc import AFTC, AFTCParams
 from exo_gym.controllers.base import Controller
 from exo_gym.controllers.ctc import CTC, CTCParams
-from exo_gym.controllers.fdi import FaultDetector
+from exo_gym.controllers.fdi import FaultDetector, is_noisy_card
 from exo_gym.controllers.friction import FrictionIdentifier, rls_step
 from exo_gym.controllers.linalg import inv, matvec, solve, with_rows
 from exo_gym.controllers.observer import SuperTwistingObserver
@@ -301,6 +301,8 @@ class AFTCVector(PFTCVector, AFTC):
     Params: ClassVar[type[ParamsBase]] = AFTCParams
     params: AFTCParams
     fdi: FaultDetectorVector
+    diagnostics_none_as_nan: ClassVar[tuple[str, ...]] = ("detection_time",)
+    """Diagnostics whose NaN is the single AFTC's None (no detection yet)."""
     friction: FrictionIdentifierVector
 
     def _setup(self) -> None:
@@ -311,12 +313,30 @@ class AFTCVector(PFTCVector, AFTC):
         self.estimator = (SuperTwistingObserver(self._l_tau, self.dt,
                                                 p.observer_discretisation, copies=n)
                           if self._separate else self.observer)
-        self.fdi = FaultDetectorVector(n, self.fdi.thresholds, p.fdi_dwell_s,
+        self.fdi = FaultDetectorVector(n, self._copy_thresholds(), p.fdi_dwell_s,
                                        p.fdi_warmup_s, self.dt, p.fdi_filter_hz,
                                        p.fdi_isolation_s)
         self.friction = FrictionIdentifierVector(n, self.dt, p.friction_id_memory_s,
                                                  p.friction_id_delay_s, p.friction_id_prior,
                                                  p.friction_id_noise_nm)
+
+    def _copy_thresholds(self) -> np.ndarray:
+        """Each copy's threshold set, (n, 7); or (7,) when one set serves every copy.
+
+        With ``fdi_condition="auto"`` on copies whose scenario cards differ
+        (``env.scenarios``), each copy gets the set of its own card's condition and
+        :attr:`fdi_noisy` becomes a bool per copy.
+        """
+        p = self.params
+        cards = getattr(getattr(self._env, "unwrapped", self._env), "scenarios", None)
+        if p.fdi_condition != "auto" or cards is None:
+            return self.fdi.thresholds
+        noisy = np.array([bool(is_noisy_card(c)) for c in cards])
+        if (noisy == noisy[0]).all():
+            self.fdi_noisy = bool(noisy[0])
+            return p.vec("fdi_threshold_noisy" if noisy[0] else "fdi_threshold")
+        self.fdi_noisy = noisy
+        return np.where(noisy[:, None], p.vec("fdi_threshold_noisy"), p.vec("fdi_threshold"))
 
     def _reset_state(self) -> None:
         PFTCVector._reset_state(self)
@@ -426,7 +446,9 @@ class FaultDetectorVector(FaultDetector):
     ----------
     n : int
         Number of copies.
-    thresholds, dwell_s, warmup_s, dt, filter_hz, isolation_s
+    thresholds : ndarray, shape (7,) or (n, 7)
+        Detection thresholds (N m): one set for every copy, or one per copy.
+    dwell_s, warmup_s, dt, filter_hz, isolation_s
         As for :class:`FaultDetector`, shared by the copies.
 
     Attributes
@@ -444,7 +466,16 @@ class FaultDetectorVector(FaultDetector):
     def __init__(self, n: int, thresholds: np.ndarray, dwell_s: float, warmup_s: float,
                  dt: float, filter_hz: float, isolation_s: float = 0.0) -> None:
         self.n = int(n)
-        super().__init__(thresholds, dwell_s, warmup_s, dt, filter_hz, isolation_s)
+        thr = np.asarray(thresholds, dtype=float)
+        per_copy = thr.ndim == 2
+        if per_copy and thr.shape != (self.n, N_JOINTS):
+            raise ValueError(f"thresholds must have shape (7,) or ({self.n}, 7), got {thr.shape}")
+        super().__init__(thr[0] if per_copy else thr, dwell_s, warmup_s, dt, filter_hz,
+                         isolation_s)
+        if per_copy:
+            if np.any(thr <= 0.0):
+                raise ValueError(f"fdi thresholds must be > 0 N m, got {thr}")
+            self.thresholds = thr
 
     def reset(self) -> None:
         """Clear every copy's filter, flags and crossing times."""
@@ -514,7 +545,8 @@ class FaultDetectorVector(FaultDetector):
 
     def _largest_ratio_of(self, i: int, mask: np.ndarray) -> int:
         cand = np.flatnonzero(mask)
-        ratio = np.abs(self.residual[i, cand]) / self.thresholds[cand]
+        thr = self.thresholds[i] if self.thresholds.ndim == 2 else self.thresholds
+        ratio = np.abs(self.residual[i, cand]) / thr[cand]
         return int(cand[np.argmax(ratio)])
 
     @property

@@ -60,7 +60,8 @@ def make_exo_vector_env(num_envs: int = 1, **kwargs: Any) -> gym.vector.VectorEn
     num_envs : int
         Number of copies, 1 to 65536.
     **kwargs
-        Keyword arguments of ``ExoFault-v0``.
+        Keyword arguments of ``ExoFault-v0``; ``scenario`` may be a list of
+        ``num_envs`` scenarios, one per copy.
 
     Returns
     -------
@@ -72,7 +73,9 @@ def make_exo_vector_env(num_envs: int = 1, **kwargs: Any) -> gym.vector.VectorEn
     if kwargs.get("ground", "pinned") == "contact" or kwargs.get("render_mode") is not None:
         from exo_gym.env.contact_env import make_exo_env
 
-        return SyncVectorEnv([lambda: make_exo_env(**kwargs) for _ in range(num_envs)])
+        per_copy = _copy_scenarios(kwargs.get("scenario", "nominal"), int(num_envs))
+        return SyncVectorEnv([lambda sc=sc: make_exo_env(**{**kwargs, "scenario": sc})
+                              for sc in per_copy])
     return ExoFaultVectorEnv(num_envs, **kwargs)
 
 
@@ -80,6 +83,16 @@ def _check_num_envs(num_envs: Any) -> None:
     if (isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer)
             or not 1 <= num_envs <= MAX_ENVS):
         raise ValueError(f"num_envs must be an integer in [1, {MAX_ENVS}], got {num_envs!r}")
+
+
+def _copy_scenarios(scenario: Any, n: int) -> list[Any]:
+    """The scenario of each of ``n`` copies: one for all, or a list or tuple of ``n``."""
+    if not isinstance(scenario, list | tuple):
+        return [scenario] * n
+    if len(scenario) != n:
+        raise ValueError(f"scenario must be one scenario or a list of num_envs={n} scenarios, "
+                         f"got a list of {len(scenario)}")
+    return list(scenario)
 
 
 def _objects(values: Iterable[Any], count: int) -> np.ndarray:
@@ -109,6 +122,15 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
     **kwargs
         Keyword arguments of ``ExoFault-v0`` (:class:`exo_gym.env.config.EnvConfig`),
         shared by every copy; ``ground`` must be ``"pinned"`` and ``render_mode`` None.
+        ``scenario`` may also be a list of ``num_envs`` scenarios, one per copy (they
+        must share the wearer's cuff stiffness and damping; their durations may differ).
+
+    Attributes
+    ----------
+    scenarios : tuple of Scenario
+        Each copy's scenario card.
+    scenario : Scenario or None
+        The card every copy shares, None when the copies' cards differ.
 
     Notes
     -----
@@ -124,7 +146,8 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
 
     def __init__(self, num_envs: int = 1, **kwargs: Any) -> None:
         _check_num_envs(num_envs)
-        cfg = make_config(**kwargs)
+        per_copy = _copy_scenarios(kwargs.get("scenario", "nominal"), int(num_envs))
+        cfg = make_config(**{**kwargs, "scenario": per_copy[0]})
         if cfg.ground != "pinned":
             raise ValueError("ExoFaultVectorEnv batches ground='pinned' only, got "
                              f"ground={cfg.ground!r}: use gym.make_vec('ExoFaultContact-v0', "
@@ -134,8 +157,12 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
                              "render a single gym.make('ExoFault-v0', render_mode='rgb_array')")
         self.num_envs = int(num_envs)
         self.config = cfg
-        self.envs = [ExoFaultEnv(**kwargs) for _ in range(self.num_envs)]
+        self.envs = [ExoFaultEnv(**{**kwargs, "scenario": sc}) for sc in per_copy]
         e0 = self.envs[0]
+        cuffs = {(env.cuffs.K, env.cuffs.B) for env in self.envs}
+        if len(cuffs) > 1:
+            raise ValueError("scenario: the copies' scenarios must share the wearer's cuff "
+                             f"stiffness and damping (N/m, N s/m), got {sorted(cuffs)}")
         self.single_observation_space = e0.observation_space
         self.single_action_space = e0.action_space
         self.observation_space = batch_space(e0.observation_space, self.num_envs)
@@ -144,18 +171,22 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
         self.dt = e0.dt
         self.reference = e0.reference
         # What a controller reads (the same for every copy): the nominal model, the
-        # observation layout and the scenario card (its noise and uncertainty levels).
+        # observation layout and the scenario cards (their noise and uncertainty levels).
         self.nominal = e0.nominal
         self.observation_structure = e0.observation_structure
-        self.scenario = e0.scenario
+        self.scenarios: tuple[Any, ...] = tuple(env.scenario for env in self.envs)
+        hashes = {sc.hash() for sc in self.scenarios}
+        self.scenario = e0.scenario if len(hashes) == 1 else None
         self.torque_limits = e0.torque_limits.copy()
         # The limits repeated per copy: elementwise clipping in one contiguous loop.
         self._lim_n = np.tile(self.torque_limits, (self.num_envs, 1))
         self._neg_lim_n = -self._lim_n
-        self._passive = e0.fault_engine.is_passive
+        self._passive = all(env.fault_engine.is_passive for env in self.envs)
         self._interaction = cfg.interaction
         self._n_sub = cfg.n_substeps
-        self._n_steps = e0.n_steps
+        steps = {env.n_steps for env in self.envs}
+        self._n_steps: Any = (e0.n_steps if len(steps) == 1
+                              else np.array([env.n_steps for env in self.envs]))
         n = self.num_envs
         nb = e0.physics.model.nbody - 1
         # Body masses and y inertias per stance bank, (2, bodies, n): what zmp_many reads
@@ -165,8 +196,8 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
         # One bank of plants per stance. Without model uncertainty every copy's plant is
         # the same model but for where its stance foot stands: a bank then runs one
         # model with per-copy body positions.
-        unc = self.envs[0].scenario.uncertainty
-        shared = all(getattr(unc, f) == 0.0 for f in ("mass", "inertia", "com", "friction"))
+        shared = all(getattr(sc.uncertainty, f) == 0.0 for sc in self.scenarios
+                     for f in ("mass", "inertia", "com", "friction"))
         right, left = (_Bank([env.physics.chains[side].model for env in self.envs], shared,
                              e0.physics, side) for side in SIDES)
         self._banks: tuple[_Bank, _Bank] = (right, left)
