@@ -19,7 +19,9 @@ Measured:
    of a state of ``nominal.dynamics_many``;
 4. a sweep's episodes per second with 1 worker (in-process) and with 2 workers, the
    latter in steady state (on a pool started beforehand: the scaling target), and the
-   start-up of the pool ``run_sweep`` builds for itself, timed apart.
+   start-up of the pool ``run_sweep`` builds for itself, timed apart; both as a sweep
+   runs by default (a controller's episodes together on vector envs) and episode by
+   episode (``batch=1``).
 
 The ratio for (2) and (3) compares like with like: control steps per second times the
 physics steps per control step, over raw ``mj_step`` calls per second.
@@ -192,7 +194,7 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
 
     import exo_gym
     from exo_gym import controllers
-    from exo_gym.benchmark.spec import PolicySpec
+    from exo_gym.benchmark.spec import DEFAULT_BATCH, PolicySpec
     from exo_gym.benchmark.sweep import local_pool, run_sweep
 
     jobs = ["raw", "env_nominal", "env_paper", "vec_nominal", "vec_paper", "dynamics", "ctc",
@@ -384,23 +386,32 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
     # run_sweep pays when it builds its own pool (forkserver, workers, their first env)
     # is timed apart, as building and warming such a pool.
     def sweep(w: int, executor: Any = "local", duration: float = episode_s,
-              n: int = episodes) -> int:
+              n: int = episodes, batch: int = DEFAULT_BATCH) -> int:
         with tempfile.TemporaryDirectory() as tmp:
             run_sweep([PolicySpec("ctc")], ["nominal"], range(n), tmp,
-                      env_kwargs={"duration": duration}, workers=w, executor=executor)
+                      env_kwargs={"duration": duration}, workers=w, executor=executor,
+                      batch=batch)
         return n
 
-    rates: dict[int, list[float]] = {1: [], 2: []}
+    # Keyed by (workers, batch): the default sweep (episodes together on vector envs)
+    # and the same sweep episode by episode (batch=1).
+    rates: dict[tuple[int, int], list[float]] = {
+        (w, b): [] for w in (1, 2) for b in (DEFAULT_BATCH, 1)}
     startups = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         with local_pool(2) as pool:
             sweep(2, pool, duration=0.05, n=4)  # every worker up, with its first env built
             startups.append(time.perf_counter() - t0)
-            rates[2].append(_median_rate(functools.partial(sweep, 2, pool), 1))
-        rates[1].append(_median_rate(lambda: sweep(1), 1))
-    res["sweep1_episodes_per_s"] = float(statistics.median(rates[1]))
-    res["sweep2_episodes_per_s"] = float(statistics.median(rates[2]))
+            for b in (DEFAULT_BATCH, 1):
+                rates[2, b].append(_median_rate(functools.partial(sweep, 2, pool, batch=b), 1))
+        for b in (DEFAULT_BATCH, 1):
+            rates[1, b].append(_median_rate(functools.partial(sweep, 1, batch=b), 1))
+    res["sweep1_episodes_per_s"] = float(statistics.median(rates[1, DEFAULT_BATCH]))
+    res["sweep2_episodes_per_s"] = float(statistics.median(rates[2, DEFAULT_BATCH]))
+    res["sweep1_alone_episodes_per_s"] = float(statistics.median(rates[1, 1]))
+    res["sweep2_alone_episodes_per_s"] = float(statistics.median(rates[2, 1]))
+    res["sweep_batch"] = DEFAULT_BATCH
     res["sweep2_startup_s"] = float(statistics.median(startups))
     # The first pool of a process also starts the forkserver (later pools reuse it).
     res["sweep2_first_startup_s"] = startups[0]
@@ -417,6 +428,9 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
         "dynamics_vs_mj_step": res["dynamics_us"] * 1e-6 * res["raw_mj_step_per_s"],
         "sweep_scaling": res["sweep2_episodes_per_s"] / res["sweep1_episodes_per_s"],
         "sweep_scaling_cold": res["sweep2_cold_episodes_per_s"] / res["sweep1_episodes_per_s"],
+        "sweep_scaling_alone": (res["sweep2_alone_episodes_per_s"]
+                                / res["sweep1_alone_episodes_per_s"]),
+        "sweep_batch_gain": res["sweep1_episodes_per_s"] / res["sweep1_alone_episodes_per_s"],
     }
     res["machine"] = {
         "platform": platform.platform(), "processor": platform.processor() or platform.machine(),
@@ -517,7 +531,13 @@ def to_markdown(res: dict[str, Any], command: str) -> str:
         f"{res['sweep2_startup_s']:.1f} s (once per call; the first call of a process "
         f"also starts the forkserver: {res['sweep2_first_startup_s']:.1f} s in all); "
         f"counted in, this sweep makes "
-        f"{res['sweep2_cold_episodes_per_s']:.2f} episodes/s, {r['sweep_scaling_cold']:.2f}x.",
+        f"{res['sweep2_cold_episodes_per_s']:.2f} episodes/s, {r['sweep_scaling_cold']:.2f}x. "
+        f"A sweep runs a controller's episodes together, up to {res['sweep_batch']} on one "
+        "vector env (`run_sweep(batch=...)`, split evenly between the workers); the same "
+        f"sweep episode by episode (`batch=1`) makes {res['sweep1_alone_episodes_per_s']:.2f} "
+        f"episodes/s with 1 worker and {res['sweep2_alone_episodes_per_s']:.2f} with 2 "
+        f"({r['sweep_scaling_alone']:.2f}x): batching gains {r['sweep_batch_gain']:.1f}x "
+        "with the same stored numbers.",
         "",
         *([f"Quick leaderboard (`make run`: paper suite, 2 seeds, 4 s episodes, "
            f"{res['quick_policies']} policies, from an empty output directory): "
@@ -555,8 +575,13 @@ def to_markdown(res: dict[str, Any], command: str) -> str:
         "FDI logic and the nominal model of every copy from one "
         f"`nominal.dynamics_many` call: its `predict` takes {vec_aftc_us:.1f} us per "
         f"copy and step ({vec} copies; the batched model alone "
-        f"{res['dynamics_many_us']:.1f} us per state). The benchmark harness still runs one env "
-        "and one controller per episode (leaderboards and sweeps: the single rows).",
+        f"{res['dynamics_many_us']:.1f} us per state). The benchmark harness runs on these "
+        "objects: `run_sweep` (leaderboards, `exo-gym bench`, tuning trials) puts the "
+        "episodes of a controller with a form over copies (ctc, smc, pftc, aftc) that share "
+        "its parameters and the env settings on one vector env, one copy per (scenario, "
+        "seed), and records every copy as the single runner does (the same stored lines, "
+        "tested); the oracles, which read `info` each step, and the RL agents still run "
+        "one env and one policy per episode (the single rows).",
         "* A sweep's episodes are independent processes' work: in steady state the "
         "2-worker rate is bounded by the CPU time the two cores give the workers. The "
         "machine is a 2-vCPU VM shared with other jobs: whatever else runs takes its "
