@@ -115,30 +115,56 @@ def test_batch_recorder_rejects_bad_input() -> None:
 
 
 # ---------------------------------------------------------------------- rollout
-@pytest.mark.parametrize("name", ["ctc", "aftc"])
-def test_rollout_vector_records_equal_rollout(name: str) -> None:
-    """Copies of different scenarios and lengths; one AFTC copy falls (terminated) while
-    the others run on; the FDI detects in another."""
-    cards = [_card("knee_loe50", 5.0), _card("paper", 0.8, onset=0.3),
-             _card("hip_bias", 1.2, onset=0.4), _card("nominal", 0.6)]
-    if name == "ctc":
-        cards[0] = _card("knee_loe50", 0.9, onset=0.3)
-    seeds = [4, 0, 7, 2]
+def _compare_rollouts(make_vec_policy: Any, make_single: Any, cards: list[Scenario],
+                      seeds: list[int]) -> list[Any]:
+    """rollout_vector of one vector policy against rollout of a single one per copy."""
     venv = gym.make_vec("ExoFault-v0", num_envs=len(cards), scenario=cards)
-    policy = controllers.make_vector(name, venv)
+    policy = make_vec_policy(venv)
     metas = [{"label": f"copy {i}"} for i in range(len(cards))]
     records = rollout_vector(policy, venv, seeds, metas=metas)
     venv.close()
     for card, seed, meta, got in zip(cards, seeds, metas, records, strict=True):
         env = gym.make("ExoFault-v0", scenario=card, disable_env_checker=True)
-        want = rollout(controllers.make(name, env), env, seed, meta=meta)
+        want = rollout(make_single(env), env, seed, meta=meta)
         env.close()
         assert_same_record(want, got)
         assert _same_metrics(compute_metrics(want), compute_metrics(got))
+    return records
+
+
+@pytest.mark.parametrize(("name", "opts"), [
+    ("ctc", {}), ("aftc", {}), ("smc_oracle", {}), ("pftc_oracle", {}),
+    ("aftc_oracle", {"oracle_model": "effectiveness"})])
+def test_rollout_vector_records_equal_rollout(name: str, opts: dict[str, Any]) -> None:
+    """Copies of different scenarios and lengths; one AFTC copy falls (terminated) while
+    the others run on; the FDI detects in another; the oracles read the batched info."""
+    cards = [_card("knee_loe50", 0.9, onset=0.3), _card("paper", 0.8, onset=0.3),
+             _card("hip_bias", 1.2, onset=0.4), _card("nominal", 0.6)]
+    if name == "aftc":
+        cards[0] = _card("knee_loe50", 5.0)
+    records = _compare_rollouts(lambda v: controllers.make_vector(name, v, **opts),
+                                lambda e: controllers.make(name, e, **opts), cards,
+                                [4, 0, 7, 2])
     if name == "aftc":
         assert records[0].meta["terminated"] and records[0].n_steps < 5000
         assert np.isfinite(records[2]["diag.detection_time"]).any()
+    if name.endswith("oracle"):
+        assert all(r.meta["uses_ground_truth"] for r in records)
+        assert max(np.abs(r["diag.fault_cancelled"]).max() for r in records) > 0.0
     assert len({r.n_steps for r in records}) == len(records)
+
+
+@pytest.mark.parametrize("agent", ["sac_pure", "ppo_residual_pftc"])
+def test_rollout_vector_of_an_agent_equals_rollout(agent: str) -> None:
+    """A trained agent over copies (pure, and residual on a controller over copies)."""
+    pytest.importorskip("stable_baselines3")
+    from exo_gym.rl import load_policy, load_policy_vector
+
+    path = Path(__file__).resolve().parents[1] / "baselines" / "agents" / agent
+    cards = [_card("paper", 0.5, onset=0.2), _card("nominal", 0.4), _card("hip_bias", 0.3,
+                                                                          onset=0.1)]
+    _compare_rollouts(lambda v: load_policy_vector(path, v), lambda e: load_policy(path, e),
+                      cards, [1, 2, 3])
 
 
 def test_rollout_vector_rejects_bad_seeds() -> None:
@@ -167,10 +193,12 @@ def test_execute_batch_equals_execute_with_traces() -> None:
 
 
 def test_batchable_and_jobs_group_only_controllers_with_a_form_over_copies() -> None:
-    assert batchable(PolicySpec("aftc")) and not batchable(PolicySpec("aftc_oracle"))
+    factory = "exo_gym.benchmark.synthetic:make_policy"
+    assert batchable(PolicySpec("aftc")) and batchable(PolicySpec("aftc_oracle"))
     assert not batchable(PolicySpec("aftc"), env_kwargs={"ground": "contact"})
-    assert not batchable(PolicySpec("sb3:agent.zip"))
-    policies = [PolicySpec("ctc"), PolicySpec("smc_oracle"), PolicySpec("aftc", {"k1": 2.0})]
+    assert not batchable(PolicySpec("aftc"), env_id="ExoFaultContact-v0")
+    assert not batchable(PolicySpec(factory))
+    policies = [PolicySpec("ctc"), PolicySpec(factory), PolicySpec("aftc", {"k1": 2.0})]
     tasks = plan(policies, ["nominal", "paper", "hip_bias"], range(5))
     work = jobs(tasks, batch=4, workers=2)
     flat = [t.key.id for j in work for t in j]
@@ -180,7 +208,7 @@ def test_batchable_and_jobs_group_only_controllers_with_a_form_over_copies() -> 
     for j in multi:
         assert len({(t.spec.label, t.spec.param_hash) for t in j}) == 1
         assert j[0].spec.name in ("ctc", "aftc")
-    assert all(len(j) == 1 for j in work if j[0].spec.name == "smc_oracle")
+    assert all(len(j) == 1 for j in work if j[0].spec.name == factory)
     assert all(len(j) == 1 for j in jobs(tasks, batch=1))
     for bad in (0, 5000, 2.0, True):
         with pytest.raises(ValueError, match=r"batch must be an int in \[1, 4096\]"):
@@ -238,3 +266,15 @@ def test_batched_sweep_resumes_without_duplicates(tmp_path, monkeypatch) -> None
     assert seen == [4] and len(df) == 6
     assert _lines(cut) == _lines(ref)
     assert isinstance(df, pd.DataFrame)
+
+
+def test_an_oracle_over_copies_refuses_bad_info_naming_the_key() -> None:
+    venv = gym.make_vec("ExoFault-v0", num_envs=2, duration=0.05)
+    oracle = controllers.make_vector("pftc_oracle", venv)
+    assert oracle.uses_ground_truth
+    with pytest.raises(ValueError, match=r"info lacks \['fault'\]\['torque_added'\]"):
+        oracle.observe_info({"time": np.zeros(2)})
+    bad = {"fault": {"torque_added": np.zeros(7), "active_actuator": np.zeros((2, 7), bool)}}
+    with pytest.raises(ValueError, match=r"'torque_added'\] must have shape \(2, 7\)"):
+        oracle.observe_info(bad)
+    venv.close()

@@ -316,7 +316,8 @@ def test_interface_shapes_and_reset_mask() -> None:
     assert np.all(pol.last_action[1] == 0.0) and np.any(pol.last_action[0] != 0.0)
     pol.reset()
     assert np.all(pol.step_count == 0)
-    assert controllers.available_vector() == ("ctc", "smc", "pftc", "aftc")
+    assert controllers.available_vector() == ("ctc", "smc", "pftc", "aftc", "smc_oracle",
+                                              "pftc_oracle", "aftc_oracle")
     venv.close()
 
 
@@ -330,8 +331,9 @@ def test_bad_input_names_the_parameter() -> None:
         pol.predict(obs, episode_start=[True])
     with pytest.raises(ValueError, match="mask must hold 2"):
         pol.reset(mask=[True, False, True])
-    with pytest.raises(ValueError, match="no form over copies; allowed: ctc, smc, pftc, aftc"):
-        controllers.make_vector("aftc_oracle", venv)
+    with pytest.raises(ValueError, match="no form over copies; allowed: ctc, smc, pftc, aftc, "
+                                         "smc_oracle, pftc_oracle, aftc_oracle"):
+        controllers.make_vector("ctc_oracle", venv)
     with pytest.raises(ValueError, match="num_envs"):
         controllers.make_vector("aftc", gym.make("ExoFault-v0"))
     sync = gym.make_vec("ExoFault-v0", num_envs=2, vectorization_mode="sync")

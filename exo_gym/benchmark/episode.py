@@ -7,6 +7,7 @@ This is what every executor runs in its workers, so it takes only picklable argu
 from __future__ import annotations
 
 import importlib
+import importlib.util
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -210,18 +211,42 @@ def batchable(spec: PolicySpec, env_id: str = DEFAULT_ENV_ID,
               env_kwargs: Mapping[str, Any] | None = None) -> bool:
     """Whether a policy's episodes can run together over the copies of a vector env.
 
-    True for a controller with a form over copies (``exo_gym.controllers.make_vector``:
-    ``ctc``, ``smc``, ``pftc``, ``aftc``) on ``ExoFault-v0`` with pinned ground and no
-    rendering; their episodes are then the same, bit for bit, as one by one.
+    True on ``ExoFault-v0`` with pinned ground and no rendering for a controller with a
+    form over copies (``exo_gym.controllers.make_vector``: the laws and the oracles) and
+    for a trained agent (``sb3:``, :func:`exo_gym.rl.load_policy_vector`); their
+    episodes are then the same, bit for bit, as one by one.
     """
-    if spec.name.startswith(SB3_PREFIX) or ":" in spec.name or env_id != DEFAULT_ENV_ID:
+    if env_id != DEFAULT_ENV_ID:
         return False
     kwargs = dict(env_kwargs or {})
     if kwargs.get("ground", "pinned") != "pinned" or kwargs.get("render_mode") is not None:
         return False
+    if spec.name.startswith(SB3_PREFIX):
+        return importlib.util.find_spec("stable_baselines3") is not None
+    if ":" in spec.name:
+        return False
     from exo_gym import controllers
 
     return spec.name in controllers.available_vector()
+
+
+def make_vector_policy(spec: PolicySpec, venv: Any) -> Any:
+    """The policy a spec names, over the copies of a vector env (see :func:`batchable`).
+
+    Returns
+    -------
+    object
+        ``reset``, ``predict`` on (n, n_obs) observations, ``diagnostics`` and
+        ``observe_info`` on batched values.
+    """
+    name, params = spec.name, dict(spec.params)
+    if name.startswith(SB3_PREFIX):
+        from exo_gym.rl import load_policy_vector
+
+        return load_policy_vector(name[len(SB3_PREFIX):], venv, **params)
+    from exo_gym import controllers
+
+    return controllers.make_vector(name, venv, **params)
 
 
 def execute_batch(
@@ -260,7 +285,6 @@ def execute_batch(
     import gymnasium as gym
 
     import exo_gym  # noqa: F401  (registers ExoFault-v0)
-    from exo_gym import controllers
 
     n = len(scenarios)
     if n < 1 or len(seeds) != n:
@@ -274,7 +298,7 @@ def execute_batch(
     kwargs = {**policy_env_kwargs(spec, ground), **dict(env_kwargs or {})}
     venv = gym.make_vec(env_id, num_envs=n, scenario=list(scenarios), **kwargs)
     try:
-        policy = controllers.make_vector(spec.name, venv, **dict(spec.params))
+        policy = make_vector_policy(spec, venv)
         names = [sc if isinstance(sc, str) else str(getattr(sc, "name", "")) for sc in scenarios]
         records = rollout_vector(policy, venv, list(seeds), metas=[
             {"policy": spec.name, "label": spec.label, "scenario": str(name)} for name in names])

@@ -162,8 +162,9 @@ def rollout_vector(
     policy : object
         A policy over the copies: ``reset()``, ``predict(obs (n, n_obs), state,
         episode_start (n,)) -> (actions (n, 7), state)``; optionally ``diagnostics()``
-        (values with a leading axis of copies) and ``diagnostics_none_as_nan`` (keys
-        whose NaN stands for the single policy's ``None``).
+        (values with a leading axis of copies), ``observe_info(batched info)`` (after
+        each step), ``uses_ground_truth`` and ``diagnostics_none_as_nan`` (keys whose NaN
+        stands for the single policy's ``None``).
     venv : gymnasium.vector.VectorEnv
         ``gym.make_vec("ExoFault-v0", num_envs=n, ...)`` (next-step autoreset).
     seeds : sequence of int, shape (n,)
@@ -201,6 +202,7 @@ def rollout_vector(
     capacity = int(np.max(steps)) + 1 if steps is not None else 1024
     recorder = BatchRecorder(n, capacity, getattr(policy, "diagnostics_none_as_nan", ()))
     diagnostics = getattr(policy, "diagnostics", None) if record_diagnostics else None
+    observe = getattr(policy, "observe_info", None)
     lengths = np.zeros(n, dtype=np.int64)
     terminated_at = np.zeros(n, dtype=bool)
     running = np.ones(n, dtype=bool)
@@ -211,6 +213,8 @@ def rollout_vector(
         action, _ = policy.predict(obs, episode_start=starts, deterministic=True)
         diag = diagnostics() if diagnostics is not None else None
         next_obs, reward, terminated, truncated, info = venv.step(action)
+        if observe is not None:
+            observe(info)
         recorder.add(obs, action, info, diag, reward)
         k += 1
         done = (terminated | truncated) & running

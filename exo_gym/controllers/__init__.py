@@ -32,10 +32,15 @@ from exo_gym.controllers.aftc import AFTC, AFTCParams
 from exo_gym.controllers.base import Controller, Measurement
 from exo_gym.controllers.ctc import CTC, CTCParams
 from exo_gym.controllers.oracle import AFTCOracle, PFTCOracle, SMCOracle
+from exo_gym.controllers.oracle_vector import ORACLE_VECTORS
 from exo_gym.controllers.params import ParamsBase, SearchDim, resolve
 from exo_gym.controllers.pftc import PFTC, PFTCParams
 from exo_gym.controllers.smc import SMC, SMCParams
-from exo_gym.controllers.vector import VECTOR_CONTROLLERS, VectorController
+from exo_gym.controllers.vector import VECTOR_CONTROLLERS as _LAWS
+from exo_gym.controllers.vector import VectorController
+
+VECTOR_CONTROLLERS: dict[str, type[VectorController]] = {**_LAWS, **ORACLE_VECTORS}
+"""Controllers with a form over copies (:func:`make_vector`), by name."""
 
 REGISTRY: dict[str, type[Controller]] = {
     "ctc": CTC,
@@ -173,8 +178,9 @@ def make_vector(name: str, env: Any, *, params_path: str | Path | bool | None = 
     Parameters
     ----------
     name : str
-        One of :func:`available_vector` (``"ctc"``, ``"smc"``, ``"pftc"``, ``"aftc"``;
-        the oracles, which read ``info``, have no form over copies).
+        One of :func:`available_vector`: ``"ctc"``, ``"smc"``, ``"pftc"``, ``"aftc"``
+        and the oracles ``"smc_oracle"``, ``"pftc_oracle"``, ``"aftc_oracle"`` (which take
+        the vector env's batched ``info`` in ``observe_info``).
     env : gymnasium.vector.VectorEnv
         ``gym.make_vec("ExoFault-v0", num_envs=n, ...)`` (reads ``num_envs``,
         ``unwrapped.nominal``, ``.dt``, ``.observation_structure``).

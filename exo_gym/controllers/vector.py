@@ -400,6 +400,11 @@ class AFTCVector(PFTCVector, AFTC):
         tau_law = self._sliding_torque(meas, dq, acc, m, h)
         if not p.compensate:
             return tau_law
+        return self._compensated_rows(tau_law, blank, m)
+
+    def _compensated_rows(self, tau_law: np.ndarray, blank: np.ndarray,
+                          m: np.ndarray) -> np.ndarray:
+        """:meth:`AFTC._compensated` per copy: the held estimate on blanked copies."""
         self._cancelled = np.where(blank[:, None], self._held, self._torque_estimate(m))
         return tau_law - self._cancelled
 

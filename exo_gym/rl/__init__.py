@@ -2,7 +2,8 @@
 
 * :func:`load_policy` (``agent_dir_or_zip, env``) -> :class:`AgentPolicy`, the harness's
   ``sb3:path`` policies (observation normalisation, agent-rate hold and residual
-  controller included).
+  controller included); :func:`load_policy_vector` the same agent over the copies of a
+  vector env (:class:`AgentPolicyVector`, row by row the same bits).
 * :mod:`exo_gym.rl.wrappers`: unit-action torque maps (pure and residual), the action
   hold, and domain randomisation over the ``tune`` suite.
 * :func:`exo_gym.rl.training.train`: resumable SB3 training (``baselines/train.py``).
@@ -11,7 +12,14 @@
 from __future__ import annotations
 
 from exo_gym.rl.config import AgentSpec, RunConfig, parse_entry, read_hyperparams
-from exo_gym.rl.policy import AgentPolicy, ObsNormalizer, load_policy, read_agent
+from exo_gym.rl.policy import (
+    AgentPolicy,
+    AgentPolicyVector,
+    ObsNormalizer,
+    load_policy,
+    load_policy_vector,
+    read_agent,
+)
 from exo_gym.rl.types import ALGORITHMS, Policy
 from exo_gym.rl.wrappers import (
     ActionHold,
@@ -25,7 +33,8 @@ from exo_gym.rl.wrappers import (
 )
 
 __all__ = [
-    "ALGORITHMS", "ActionHold", "AgentPolicy", "AgentSpec", "NormalizedTorque", "ObsNormalizer",
-    "Policy", "ResidualController", "RunConfig", "TorqueMap", "TuneSuiteEnv", "check_disjoint",
-    "hold_steps", "load_policy", "make_agent_env", "parse_entry", "read_agent", "read_hyperparams",
+    "ALGORITHMS", "ActionHold", "AgentPolicy", "AgentPolicyVector", "AgentSpec",
+    "NormalizedTorque", "ObsNormalizer", "Policy", "ResidualController", "RunConfig",
+    "TorqueMap", "TuneSuiteEnv", "check_disjoint", "hold_steps", "load_policy",
+    "load_policy_vector", "make_agent_env", "parse_entry", "read_agent", "read_hyperparams",
 ]

@@ -184,6 +184,137 @@ class AgentPolicy:
         """Ground truth is not used."""
 
 
+class AgentPolicyVector:
+    """An agent over the copies of a vector env: row ``i`` is :class:`AgentPolicy` on
+    copy ``i``, bit for bit.
+
+    The model runs on each due copy's observation alone (a batch of one, as the single
+    policy calls it, so that the network's arithmetic is the same); the hold counters,
+    the torque map and a residual agent's base controller (``controllers.make_vector``)
+    work on all copies at once.
+
+    Parameters
+    ----------
+    model, spec, obs_norm, name, training_budget
+        As for :class:`AgentPolicy`.
+    venv : gymnasium.vector.VectorEnv
+        ``gym.make_vec("ExoFault-v0", num_envs=n, ...)``.
+    """
+
+    uses_ground_truth = False
+
+    def __init__(self, model: Any, spec: AgentSpec, venv: Any, obs_norm: ObsNormalizer | None,
+                 name: str = "agent", training_budget: dict[str, Any] | None = None) -> None:
+        base = venv.unwrapped
+        n_obs = int(np.prod(model.observation_space.shape))
+        if n_obs != int(np.prod(venv.single_observation_space.shape)):
+            raise ValueError(f"model expects {n_obs} observations, env gives "
+                             f"{venv.single_observation_space.shape}")
+        if tuple(model.action_space.shape) != (N_JOINTS,):
+            raise ValueError(f"model action space must be (7,), got {model.action_space.shape}")
+        self.num_envs = int(venv.num_envs)
+        self._one = AgentPolicy.__new__(AgentPolicy)  # the single policy's agent_action
+        self._one.model, self._one.obs_norm = model, obs_norm
+        self.model, self.spec, self.name = model, spec, name
+        self.training_budget = dict(training_budget or {})
+        self.obs_norm = obs_norm
+        self.k = hold_steps(float(base.dt), spec.agent_hz)
+        self.torque_map = TorqueMap(base.torque_limits, spec.residual_fraction)
+        self.controller = None
+        if spec.residual_fraction is not None:
+            from exo_gym import controllers
+
+            params = spec.controller_params
+            self.controller = (controllers.make_vector(spec.controller, venv) if params is None
+                               else controllers.make_vector(spec.controller, venv,
+                                                            params_path=False, **dict(params)))
+        self.reset()
+
+    def reset(self, seed: int | None = None, mask: Any = None) -> None:
+        """Forget the held actions (of the copies in ``mask``, default all) and reset the
+        base controller's copies."""
+        n = self.num_envs
+        if mask is None:
+            self._calls = np.zeros(n, dtype=np.int64)
+            self._held = np.zeros((n, N_JOINTS), dtype=np.float32)
+            self._correction = np.zeros((n, N_JOINTS))
+        else:
+            rows = np.asarray(mask, dtype=bool).reshape(n)
+            self._calls[rows] = 0
+            self._held[rows] = 0.0
+            self._correction[rows] = 0.0
+        if self.controller is not None:
+            self.controller.reset(mask=mask)
+
+    def predict(self, obs: np.ndarray, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[np.ndarray, Any]:
+        """Joint torques (N m, (n, 7)) for one observation per copy, shape (n, n_obs);
+        ``episode_start`` (n bools) resets those copies first."""
+        arr = np.asarray(obs, dtype=np.float64)
+        n = self.num_envs
+        if arr.ndim != 2 or arr.shape[0] != n:
+            raise ValueError(f"obs must have shape ({n}, n_obs) for {n} copies, got "
+                             f"{arr.shape}")
+        starts = None
+        if episode_start is not None:
+            starts = np.asarray(episode_start, dtype=bool).reshape(n)
+            if starts.any():
+                self.reset(mask=starts)
+        for i in np.flatnonzero(self._calls % self.k == 0).tolist():
+            self._held[i] = self._one.agent_action(arr[i], deterministic)
+        self._calls += 1
+        held = self._held
+        scale = self.torque_map.scale
+        corr = scale * np.clip(held.astype(np.float64), -1.0, 1.0)
+        if self.controller is None:
+            return corr, state
+        base, _ = self.controller.predict(arr)
+        lim = self.torque_map.limits
+        tau = np.clip(base + corr, -lim, lim)
+        self._correction = tau - base
+        return tau, state
+
+    def diagnostics(self) -> dict[str, Any]:
+        """Residual agents: the base controller's diagnostics and ``residual_torque_nm``
+        ((n, 7)); pure agents: none."""
+        if self.controller is None:
+            return {}
+        out = dict(self.controller.diagnostics())
+        out["residual_torque_nm"] = self._correction.copy()
+        return out
+
+    @property
+    def diagnostics_none_as_nan(self) -> tuple[str, ...]:
+        """The base controller's diagnostics whose NaN is the single one's None."""
+        return tuple(getattr(self.controller, "diagnostics_none_as_nan", ()))
+
+    def observe_info(self, info: dict[str, Any]) -> None:
+        """Ground truth is not used."""
+
+
+def load_policy_vector(agent: str | Path, venv: Any, **params: Any) -> AgentPolicyVector:
+    """:func:`load_policy` for the copies of a vector env (:class:`AgentPolicyVector`).
+
+    Raises
+    ------
+    ValueError
+        As :func:`load_policy`.
+    """
+    if params:
+        raise ValueError(f"load_policy_vector takes no parameters, got {sorted(params)}")
+    import torch
+
+    torch.set_num_threads(1)
+    spec, training, model_path, directory = read_agent(agent)
+    if not model_path.is_file():
+        raise ValueError(f"agent model {str(model_path)!r} not found")
+    model = algorithm_class(spec.algo).load(str(model_path), device="cpu")
+    norm_path = directory / OBS_NORM_FILE
+    obs_norm = ObsNormalizer.load(norm_path) if norm_path.is_file() else None
+    return AgentPolicyVector(model, spec, venv, obs_norm, name=directory.name,
+                             training_budget=training.get("budget"))
+
+
 def _agent_files(path: Path) -> tuple[Path, Path]:
     if path.is_dir():
         return path / MODEL_FILE, path
