@@ -99,9 +99,9 @@ def jobs(tasks: Sequence[Task], batch: int = DEFAULT_BATCH,
 
     Tasks whose policy has a form over copies (:func:`~exo_gym.benchmark.episode.batchable`)
     and that share its parameters and the env settings go together, up to ``batch`` per
-    job, in groups of near-equal size, at least ``workers`` jobs per group when it has
-    that many tasks; every other task is a job of its own. Batched jobs come first (they
-    are the longest).
+    job, in jobs of near-equal size; when that makes fewer than two jobs per worker,
+    each group is split into at least ``workers`` jobs. Every other task is a job of its
+    own. Batched jobs come first, largest first (the longest).
 
     Parameters
     ----------
@@ -126,11 +126,19 @@ def jobs(tasks: Sequence[Task], batch: int = DEFAULT_BATCH,
             alone.append((t,))
         else:
             groups.setdefault(key, []).append(t)
+    # A group is split into near-equal jobs of at most ``batch`` tasks; when that leaves
+    # fewer than two jobs per worker, into at least ``workers`` jobs each, so that every
+    # worker has work (larger jobs share the vector env's fixed costs among more copies).
+    count = sum(-(-len(g) // batch) for g in groups.values())
+    spread = count < 2 * workers
     batched: list[tuple[Task, ...]] = []
     for group in groups.values():
-        parts = max(-(-len(group) // batch), min(workers, len(group)))
+        parts = -(-len(group) // batch)
+        if spread:
+            parts = max(parts, min(workers, len(group)))
         size = -(-len(group) // parts)
         batched += [tuple(group[i:i + size]) for i in range(0, len(group), size)]
+    batched.sort(key=len, reverse=True)
     return batched + alone
 
 
