@@ -19,8 +19,9 @@ Measured:
    of a state of ``nominal.dynamics_many``;
 4. a sweep's episodes per second with 1 worker (in-process) and with 2 workers, the
    latter in steady state (on a pool started beforehand: the scaling target), and the
-   start-up of the pool ``run_sweep`` builds for itself, timed apart; both as a sweep
-   runs by default (a controller's episodes together on vector envs) and episode by
+   start-up of the pool ``run_sweep`` builds for itself, timed apart; as a sweep runs by
+   default (a controller's episodes together on vector envs: two full jobs, the scaling
+   target, and a sweep of ``--episodes``, one job halved for 2 workers) and episode by
    episode (``batch=1``).
 
 The ratio for (2) and (3) compares like with like: control steps per second times the
@@ -162,7 +163,7 @@ class RawReplay:
 
 def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
             episode_s: float = 2.0, progress: bool = True,
-            vec_envs: int = 256) -> dict[str, Any]:
+            vec_envs: int = 256, sweep_batch: int | None = None) -> dict[str, Any]:
     """Run every measurement.
 
     Parameters
@@ -179,6 +180,9 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
         Show a progress bar.
     vec_envs : int
         Copies of the vector env, >= 1; each copy steps ``steps`` times per run.
+    sweep_batch : int, optional
+        ``batch`` of the batched sweep measurements (default ``run_sweep``'s, 64); the
+        full-job sweep has ``2 * sweep_batch`` episodes.
 
     Returns
     -------
@@ -196,6 +200,10 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
     from exo_gym import controllers
     from exo_gym.benchmark.spec import DEFAULT_BATCH, PolicySpec
     from exo_gym.benchmark.sweep import local_pool, run_sweep
+
+    batch = DEFAULT_BATCH if sweep_batch is None else int(sweep_batch)
+    if batch < 1:
+        raise ValueError(f"sweep_batch must be >= 1, got {sweep_batch!r}")
 
     jobs = ["raw", "env_nominal", "env_paper", "vec_nominal", "vec_paper", "dynamics", "ctc",
             "smc", "pftc", "aftc", "vec_ctc", "vec_smc", "vec_pftc", "vec_aftc", "sweep1",
@@ -386,37 +394,43 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
     # run_sweep pays when it builds its own pool (forkserver, workers, their first env)
     # is timed apart, as building and warming such a pool.
     def sweep(w: int, executor: Any = "local", duration: float = episode_s,
-              n: int = episodes, batch: int = DEFAULT_BATCH) -> int:
+              n: int = episodes, batch: int = batch) -> int:
         with tempfile.TemporaryDirectory() as tmp:
             run_sweep([PolicySpec("ctc")], ["nominal"], range(n), tmp,
                       env_kwargs={"duration": duration}, workers=w, executor=executor,
                       batch=batch)
         return n
 
-    # Keyed by (workers, batch): the default sweep (episodes together on vector envs)
-    # and the same sweep episode by episode (batch=1).
-    rates: dict[tuple[int, int], list[float]] = {
-        (w, b): [] for w in (1, 2) for b in (DEFAULT_BATCH, 1)}
+    # Three sweeps, each with 1 and 2 workers: "full", 2 * batch episodes run together
+    # (two full jobs: one after the other with 1 worker, side by side with 2; the
+    # scaling target); "small", ``episodes`` run together (one job, halved for 2
+    # workers); "alone", ``episodes`` one by one (batch=1).
+    kinds = {"full": (2 * batch, batch), "small": (episodes, batch), "alone": (episodes, 1)}
+    rates: dict[tuple[int, str], list[float]] = {(w, k): [] for w in (1, 2) for k in kinds}
     startups = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         with local_pool(2) as pool:
             sweep(2, pool, duration=0.05, n=4)  # every worker up, with its first env built
             startups.append(time.perf_counter() - t0)
-            for b in (DEFAULT_BATCH, 1):
-                rates[2, b].append(_median_rate(functools.partial(sweep, 2, pool, batch=b), 1))
-        for b in (DEFAULT_BATCH, 1):
-            rates[1, b].append(_median_rate(functools.partial(sweep, 1, batch=b), 1))
-    res["sweep1_episodes_per_s"] = float(statistics.median(rates[1, DEFAULT_BATCH]))
-    res["sweep2_episodes_per_s"] = float(statistics.median(rates[2, DEFAULT_BATCH]))
-    res["sweep1_alone_episodes_per_s"] = float(statistics.median(rates[1, 1]))
-    res["sweep2_alone_episodes_per_s"] = float(statistics.median(rates[2, 1]))
-    res["sweep_batch"] = DEFAULT_BATCH
+            for k, (n, b) in kinds.items():
+                rates[2, k].append(_median_rate(functools.partial(sweep, 2, pool, n=n, batch=b),
+                                                1))
+        for k, (n, b) in kinds.items():
+            rates[1, k].append(_median_rate(functools.partial(sweep, 1, n=n, batch=b), 1))
+    for k in kinds:
+        for w in (1, 2):
+            res[f"sweep{w}_{k}_episodes_per_s"] = float(statistics.median(rates[w, k]))
+    res["sweep1_episodes_per_s"] = res["sweep1_full_episodes_per_s"]
+    res["sweep2_episodes_per_s"] = res["sweep2_full_episodes_per_s"]
+    res["sweep_batch"] = batch
+    res["sweep_full_episodes"] = 2 * batch
     res["sweep2_startup_s"] = float(statistics.median(startups))
     # The first pool of a process also starts the forkserver (later pools reuse it).
     res["sweep2_first_startup_s"] = startups[0]
-    res["sweep2_cold_episodes_per_s"] = episodes / (
-        episodes / res["sweep2_episodes_per_s"] + res["sweep2_startup_s"])
+    full = res["sweep_full_episodes"]
+    res["sweep2_cold_episodes_per_s"] = full / (
+        full / res["sweep2_episodes_per_s"] + res["sweep2_startup_s"])
     res["sweep_episodes"], res["sweep_episode_s"] = episodes, episode_s
     bar.update(2)
     bar.close()
@@ -428,9 +442,12 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
         "dynamics_vs_mj_step": res["dynamics_us"] * 1e-6 * res["raw_mj_step_per_s"],
         "sweep_scaling": res["sweep2_episodes_per_s"] / res["sweep1_episodes_per_s"],
         "sweep_scaling_cold": res["sweep2_cold_episodes_per_s"] / res["sweep1_episodes_per_s"],
+        "sweep_scaling_small": (res["sweep2_small_episodes_per_s"]
+                                / res["sweep1_small_episodes_per_s"]),
         "sweep_scaling_alone": (res["sweep2_alone_episodes_per_s"]
                                 / res["sweep1_alone_episodes_per_s"]),
-        "sweep_batch_gain": res["sweep1_episodes_per_s"] / res["sweep1_alone_episodes_per_s"],
+        "sweep_batch_gain": (res["sweep1_small_episodes_per_s"]
+                             / res["sweep1_alone_episodes_per_s"]),
     }
     res["machine"] = {
         "platform": platform.platform(), "processor": platform.processor() or platform.machine(),
@@ -521,23 +538,29 @@ def to_markdown(res: dict[str, Any], command: str) -> str:
         f"(`nominal.dynamics_many` of {res['vec_envs']} states, the same bits): "
         f"{res['dynamics_many_us']:.1f} us per state.",
         "",
-        f"Sweep (ctc, nominal, {res['sweep_episodes']} episodes of {res['sweep_episode_s']:g} s): "
+        f"Sweep (ctc, nominal, episodes of {res['sweep_episode_s']:g} s) as `run_sweep` runs "
+        f"it, a controller's episodes together, up to {res['sweep_batch']} on one vector "
+        f"env: {res['sweep_full_episodes']} episodes (two full jobs) make "
         f"{res['sweep1_episodes_per_s']:.2f} episodes/s with 1 worker (in the driver "
-        f"process); with 2 workers {res['sweep2_episodes_per_s']:.2f} in steady state (a pool "
-        f"started beforehand): scaling {r['sweep_scaling']:.2f}x (target "
-        f"{TARGETS['sweep_scaling']}x, "
+        f"process, one job after the other) and {res['sweep2_episodes_per_s']:.2f} with 2 "
+        f"workers in steady state (a pool started beforehand; one job each): scaling "
+        f"{r['sweep_scaling']:.2f}x (target {TARGETS['sweep_scaling']}x, "
         f"{'met' if r['sweep_scaling'] >= TARGETS['sweep_scaling'] else 'missed'}). "
-        f"Starting the pool that `run_sweep` builds for itself takes "
-        f"{res['sweep2_startup_s']:.1f} s (once per call; the first call of a process "
-        f"also starts the forkserver: {res['sweep2_first_startup_s']:.1f} s in all); "
-        f"counted in, this sweep makes "
-        f"{res['sweep2_cold_episodes_per_s']:.2f} episodes/s, {r['sweep_scaling_cold']:.2f}x. "
-        f"A sweep runs a controller's episodes together, up to {res['sweep_batch']} on one "
-        "vector env (`run_sweep(batch=...)`, split evenly between the workers); the same "
-        f"sweep episode by episode (`batch=1`) makes {res['sweep1_alone_episodes_per_s']:.2f} "
-        f"episodes/s with 1 worker and {res['sweep2_alone_episodes_per_s']:.2f} with 2 "
-        f"({r['sweep_scaling_alone']:.2f}x): batching gains {r['sweep_batch_gain']:.1f}x "
-        "with the same stored numbers.",
+        f"A sweep of {res['sweep_episodes']} episodes (one job, split in two halves for 2 "
+        f"workers) makes {res['sweep1_small_episodes_per_s']:.2f} and "
+        f"{res['sweep2_small_episodes_per_s']:.2f} episodes/s "
+        f"({r['sweep_scaling_small']:.2f}x): a half job's copies share the vector env's "
+        "fixed cost per step among half as many copies. The same "
+        f"{res['sweep_episodes']} episodes one by one (`batch=1`) make "
+        f"{res['sweep1_alone_episodes_per_s']:.2f} and "
+        f"{res['sweep2_alone_episodes_per_s']:.2f} episodes/s ({r['sweep_scaling_alone']:.2f}x); "
+        f"running them together gains {r['sweep_batch_gain']:.1f}x with 1 worker, with "
+        "the same stored numbers. Starting the pool that `run_sweep` builds for itself "
+        f"takes {res['sweep2_startup_s']:.1f} s (once per call; the first call of a "
+        f"process also starts the forkserver: {res['sweep2_first_startup_s']:.1f} s in "
+        f"all); counted in, the {res['sweep_full_episodes']}-episode sweep makes "
+        f"{res['sweep2_cold_episodes_per_s']:.2f} episodes/s with 2 workers, "
+        f"{r['sweep_scaling_cold']:.2f}x.",
         "",
         *([f"Quick leaderboard (`make run`: paper suite, 2 seeds, 4 s episodes, "
            f"{res['quick_policies']} policies, from an empty output directory): "
@@ -577,11 +600,12 @@ def to_markdown(res: dict[str, Any], command: str) -> str:
         f"copy and step ({vec} copies; the batched model alone "
         f"{res['dynamics_many_us']:.1f} us per state). The benchmark harness runs on these "
         "objects: `run_sweep` (leaderboards, `exo-gym bench`, tuning trials) puts the "
-        "episodes of a controller with a form over copies (ctc, smc, pftc, aftc) that share "
+        "episodes of a policy with a form over copies that share "
         "its parameters and the env settings on one vector env, one copy per (scenario, "
         "seed), and records every copy as the single runner does (the same stored lines, "
-        "tested); the oracles, which read `info` each step, and the RL agents still run "
-        "one env and one policy per episode (the single rows).",
+        "tested). The oracles (their `observe_info` on the batched `info`) and the RL "
+        "agents (`rl.load_policy_vector`) run over copies too; only factory policies "
+        "(`module:function`) and the contact ground run one env per episode.",
         "* A sweep's episodes are independent processes' work: in steady state the "
         "2-worker rate is bounded by the CPU time the two cores give the workers. The "
         "machine is a 2-vCPU VM shared with other jobs: whatever else runs takes its "

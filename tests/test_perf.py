@@ -11,16 +11,18 @@ def test_perf_measures_every_row_and_renders_them() -> None:
     from exo_gym.perf import TARGETS, measure, to_markdown
 
     res = measure(repeats=1, steps=10, episodes=2, episode_s=0.05, progress=False,
-                  vec_envs=2)
+                  vec_envs=2, sweep_batch=2)
     ratios = dict(res["ratio"])
     for key in ("env_nominal", "vec_nominal", "closed_aftc", "closed_vec_aftc",
                 "closed_vec_pftc", "closed_vec_ctc", "closed_vec_smc", "vec_physics",
-                "sweep_scaling"):
+                "sweep_scaling", "sweep_scaling_small", "sweep_scaling_alone",
+                "sweep_batch_gain"):
         assert np.isfinite(ratios[key]) and ratios[key] > 0.0, key
     text = to_markdown(res, "exo-gym perf (test)")
     assert "closed loop aftc over the vector env (2 copies, `make_vector`), per copy" in text
     assert f"| {TARGETS['closed_aftc']:.0%} |" in text
     assert text.count("| met |") + text.count("| missed |") == 4
+    assert res["sweep_full_episodes"] == 4 and "4 episodes (two full jobs)" in text
     verdict = "met" if ratios["closed_vec_aftc"] >= TARGETS["closed_aftc"] else "missed"
     assert (f"AFTC closed-loop target (35%) is {verdict} per copy over 2 copies "
             f"({ratios['closed_vec_aftc']:.1%})") in text

@@ -76,6 +76,24 @@ def command_line(args: argparse.Namespace) -> str:
     return shlex.join(parts)
 
 
+def machine_description() -> str:
+    """Processor model (``/proc/cpuinfo`` where there is one), architecture and CPU count:
+    with the versions, what decides the last bits of a run's numbers."""
+    import os
+    import platform
+
+    model = platform.processor() or ""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    model = line.partition(":")[2].strip()
+                    break
+    except OSError:
+        pass
+    return f"{model or 'unknown processor'}, {platform.machine()}, {os.cpu_count()} CPUs"
+
+
 def provenance(args: argparse.Namespace, suite: str, seeds: list[int],
                policies: list[str], scenarios: list[str]) -> dict[str, Any]:
     """Versions, selection, date and command of a leaderboard run."""
@@ -101,6 +119,7 @@ def provenance(args: argparse.Namespace, suite: str, seeds: list[int],
         "numpy": version("numpy"),
         "gymnasium": version("gymnasium"),
         "python": platform.python_version(),
+        "machine": machine_description(),
         "suite": suite,
         "scenarios": ", ".join(scenarios),
         "policies": ", ".join(policies),

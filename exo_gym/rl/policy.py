@@ -103,12 +103,7 @@ class AgentPolicy:
     def __init__(self, model: Any, spec: AgentSpec, env: Any, obs_norm: ObsNormalizer | None,
                  name: str = "agent", training_budget: dict[str, Any] | None = None) -> None:
         base = env.unwrapped
-        n_obs = int(np.prod(model.observation_space.shape))
-        if n_obs != int(np.prod(base.observation_space.shape)):
-            raise ValueError(f"model expects {n_obs} observations, env gives "
-                             f"{base.observation_space.shape}")
-        if tuple(model.action_space.shape) != (N_JOINTS,):
-            raise ValueError(f"model action space must be (7,), got {model.action_space.shape}")
+        _check_model(model, base.observation_space.shape)
         self.model = model
         self.spec = spec
         self.name = name
@@ -206,12 +201,7 @@ class AgentPolicyVector:
     def __init__(self, model: Any, spec: AgentSpec, venv: Any, obs_norm: ObsNormalizer | None,
                  name: str = "agent", training_budget: dict[str, Any] | None = None) -> None:
         base = venv.unwrapped
-        n_obs = int(np.prod(model.observation_space.shape))
-        if n_obs != int(np.prod(venv.single_observation_space.shape)):
-            raise ValueError(f"model expects {n_obs} observations, env gives "
-                             f"{venv.single_observation_space.shape}")
-        if tuple(model.action_space.shape) != (N_JOINTS,):
-            raise ValueError(f"model action space must be (7,), got {model.action_space.shape}")
+        _check_model(model, venv.single_observation_space.shape)
         self.num_envs = int(venv.num_envs)
         self._one = AgentPolicy.__new__(AgentPolicy)  # the single policy's agent_action
         self._one.model, self._one.obs_norm = model, obs_norm
@@ -300,8 +290,16 @@ def load_policy_vector(agent: str | Path, venv: Any, **params: Any) -> AgentPoli
     ValueError
         As :func:`load_policy`.
     """
+    model, spec, obs_norm, name, budget = _load_agent(agent, params, "load_policy_vector")
+    return AgentPolicyVector(model, spec, venv, obs_norm, name=name, training_budget=budget)
+
+
+def _load_agent(agent: str | Path, params: dict[str, Any],
+                caller: str) -> tuple[Any, AgentSpec, ObsNormalizer | None, str, Any]:
+    """Model (on the CPU, one torch thread), spec, normaliser, name and training budget of
+    an agent directory or model file."""
     if params:
-        raise ValueError(f"load_policy_vector takes no parameters, got {sorted(params)}")
+        raise ValueError(f"{caller} takes no parameters, got {sorted(params)}")
     import torch
 
     torch.set_num_threads(1)
@@ -311,8 +309,16 @@ def load_policy_vector(agent: str | Path, venv: Any, **params: Any) -> AgentPoli
     model = algorithm_class(spec.algo).load(str(model_path), device="cpu")
     norm_path = directory / OBS_NORM_FILE
     obs_norm = ObsNormalizer.load(norm_path) if norm_path.is_file() else None
-    return AgentPolicyVector(model, spec, venv, obs_norm, name=directory.name,
-                             training_budget=training.get("budget"))
+    return model, spec, obs_norm, directory.name, training.get("budget")
+
+
+def _check_model(model: Any, obs_shape: tuple[int, ...]) -> None:
+    """A model that fits an env of observation shape ``obs_shape`` and 7 torques."""
+    n_obs = int(np.prod(model.observation_space.shape))
+    if n_obs != int(np.prod(obs_shape)):
+        raise ValueError(f"model expects {n_obs} observations, env gives {obs_shape}")
+    if tuple(model.action_space.shape) != (N_JOINTS,):
+        raise ValueError(f"model action space must be (7,), got {model.action_space.shape}")
 
 
 def _agent_files(path: Path) -> tuple[Path, Path]:
@@ -365,16 +371,5 @@ def load_policy(agent: str | Path, env: Any, **params: Any) -> AgentPolicy:
     ValueError
         On a missing file, unknown parameters, or an agent that does not fit ``env``.
     """
-    if params:
-        raise ValueError(f"load_policy takes no parameters, got {sorted(params)}")
-    import torch
-
-    torch.set_num_threads(1)
-    spec, training, model_path, directory = read_agent(agent)
-    if not model_path.is_file():
-        raise ValueError(f"agent model {str(model_path)!r} not found")
-    model = algorithm_class(spec.algo).load(str(model_path), device="cpu")
-    norm_path = directory / OBS_NORM_FILE
-    obs_norm = ObsNormalizer.load(norm_path) if norm_path.is_file() else None
-    return AgentPolicy(model, spec, env, obs_norm, name=directory.name,
-                       training_budget=training.get("budget"))
+    model, spec, obs_norm, name, budget = _load_agent(agent, params, "load_policy")
+    return AgentPolicy(model, spec, env, obs_norm, name=name, training_budget=budget)
