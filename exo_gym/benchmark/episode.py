@@ -159,11 +159,20 @@ def execute(
                    env_id)
     try:
         policy = make_policy(spec, env)
-        name = scenario if isinstance(scenario, str) else getattr(scenario, "name", "")
-        record = rollout(policy, env, seed, meta={"policy": spec.name, "label": spec.label,
-                                                  "scenario": str(name)})
+        record = rollout(policy, env, seed, meta=_record_meta(spec, scenario))
     finally:
         env.close()
+    return _result(record, trace)
+
+
+def _record_meta(spec: PolicySpec, scenario: Any) -> dict[str, str]:
+    """The metadata an episode's record takes from its spec and scenario."""
+    name = scenario if isinstance(scenario, str) else getattr(scenario, "name", "")
+    return {"policy": spec.name, "label": spec.label, "scenario": str(name)}
+
+
+def _result(record: EpisodeRecord, trace: bool) -> dict[str, Any]:
+    """What :func:`execute` returns for a recorded episode."""
     meta = {
         "uses_ground_truth": record.meta["uses_ground_truth"],
         "n_steps": record.n_steps,
@@ -299,19 +308,8 @@ def execute_batch(
     venv = gym.make_vec(env_id, num_envs=n, scenario=list(scenarios), **kwargs)
     try:
         policy = make_vector_policy(spec, venv)
-        names = [sc if isinstance(sc, str) else str(getattr(sc, "name", "")) for sc in scenarios]
-        records = rollout_vector(policy, venv, list(seeds), metas=[
-            {"policy": spec.name, "label": spec.label, "scenario": str(name)} for name in names])
+        records = rollout_vector(policy, venv, list(seeds),
+                                 metas=[_record_meta(spec, sc) for sc in scenarios])
     finally:
         venv.close()
-    out = []
-    for record, trace in zip(records, traces, strict=True):
-        meta = {
-            "uses_ground_truth": record.meta["uses_ground_truth"],
-            "n_steps": record.n_steps,
-            "dt": record.meta["dt"],
-            "fault_onsets": [list(o) for o in record.meta["fault_onsets"]],
-        }
-        out.append({"metrics": compute_metrics(record), "meta": meta,
-                    "trace": compact_trace(record) if trace else None})
-    return out
+    return [_result(record, trace) for record, trace in zip(records, traces, strict=True)]

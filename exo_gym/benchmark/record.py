@@ -287,33 +287,25 @@ class Recorder:
         return EpisodeRecord(data=data, meta=dict(meta or {}))
 
 
-class _BatchColumn:
+class _BatchColumn(_Column):
     """One column of ``n`` copies, ``(capacity, n, *value_shape)``; allocated on the first
     value that is not ``None`` in some copy."""
 
-    __slots__ = ("data", "fill", "first", "kind")
+    __slots__ = ("first",)
 
     def __init__(self, n: int) -> None:
-        self.data: np.ndarray | None = None
-        self.kind = ""  # "num", "bool", "str" (as _Column)
-        self.fill: Any = None
+        super().__init__()
         # First step with a value (not None) per copy; a copy whose episode ends before
         # it has no such column, as a single Recorder would not.
         self.first = np.full(n, np.iinfo(np.int64).max, dtype=np.int64)
 
-    def allocate(self, sample: Any, n: int, capacity: int) -> None:
+    def allocate_copies(self, sample: Any, n: int, capacity: int) -> None:
         probe = _Column()
         probe.allocate(sample, 1)
         self.kind, self.fill = probe.kind, probe.fill
         shape = np.shape(sample)
         assert probe.data is not None
         self.data = np.full((capacity, n, *shape), self.fill, dtype=probe.data.dtype)
-
-    def grow(self, capacity: int) -> None:
-        assert self.data is not None
-        new = np.full((capacity, *self.data.shape[1:]), self.fill, dtype=self.data.dtype)
-        new[: self.data.shape[0]] = self.data
-        self.data = new
 
 
 class BatchRecorder:
@@ -365,10 +357,10 @@ class BatchRecorder:
                 if missing.all():
                     return
                 if col.data is None:
-                    col.allocate(value[np.flatnonzero(~missing)[0]], self.n, self._capacity)
+                    col.allocate_copies(value[np.flatnonzero(~missing)[0]], self.n, self._capacity)
                 col.first[~missing & (col.first > k)] = k
             elif col.data is None:
-                col.allocate(value[0], self.n, self._capacity)
+                col.allocate_copies(value[0], self.n, self._capacity)
                 col.first[:] = k
             col.data[k] = value  # type: ignore[index]
             return
@@ -380,7 +372,7 @@ class BatchRecorder:
         if not any(present):
             return
         if col.data is None:
-            col.allocate(items[present.index(True)], self.n, self._capacity)
+            col.allocate_copies(items[present.index(True)], self.n, self._capacity)
         first = col.first
         row = col.data[k]  # type: ignore[index]
         for i, x in enumerate(items):

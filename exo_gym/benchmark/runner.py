@@ -130,21 +130,30 @@ def rollout(
         obs = next_obs
         if terminated or truncated:
             break
-    structure = getattr(unwrapped, "observation_structure", {})
-    info_meta: dict[str, Any] = {
+    info_meta = _episode_meta(policy, unwrapped, _scenario_name(env), seed, onsets,
+                              bool(terminated), time.perf_counter() - start, meta)
+    return recorder.finish(info_meta)
+
+
+def _episode_meta(policy: Any, base: Any, scenario: str, seed: int, onsets: list[FaultOnset],
+                  terminated: bool, wall_s: float,
+                  extra: Mapping[str, Any] | None) -> dict[str, Any]:
+    """A record's metadata (see :class:`EpisodeRecord`), ``extra`` merged last."""
+    structure = getattr(base, "observation_structure", {})
+    out: dict[str, Any] = {
         "policy": str(getattr(policy, "name", type(policy).__name__)),
-        "scenario": _scenario_name(env),
+        "scenario": scenario,
         "seed": seed,
-        "dt": float(unwrapped.dt),
+        "dt": float(base.dt),
         "fault_onsets": onsets,
         "joint_names": tuple(JOINT_NAMES),
         "uses_ground_truth": bool(getattr(policy, "uses_ground_truth", False)),
         "observation_structure": {k: (s.start, s.stop) for k, s in structure.items()},
-        "terminated": bool(terminated),
-        "wall_time_s": time.perf_counter() - start,
+        "terminated": terminated,
+        "wall_time_s": wall_s,
     }
-    info_meta.update(meta or {})
-    return recorder.finish(info_meta)
+    out.update(extra or {})
+    return out
 
 
 def rollout_vector(
@@ -224,23 +233,10 @@ def rollout_vector(
         starts, ended = ended, terminated | truncated
         obs = next_obs
     wall = (time.perf_counter() - start) / n
-    structure = getattr(base, "observation_structure", {})
-    name = str(getattr(policy, "name", type(policy).__name__))
     out_metas = []
     for i in range(n):
         scenario = copies[i].scenario if copies else getattr(base, "scenario", "")
-        meta: dict[str, Any] = {
-            "policy": name,
-            "scenario": str(getattr(scenario, "name", scenario)),
-            "seed": seeds[i],
-            "dt": float(base.dt),
-            "fault_onsets": onsets[i],
-            "joint_names": tuple(JOINT_NAMES),
-            "uses_ground_truth": bool(getattr(policy, "uses_ground_truth", False)),
-            "observation_structure": {k: (s.start, s.stop) for k, s in structure.items()},
-            "terminated": bool(terminated_at[i]),
-            "wall_time_s": wall,
-        }
-        meta.update(metas[i] or {})
-        out_metas.append(meta)
+        out_metas.append(_episode_meta(policy, base, str(getattr(scenario, "name", scenario)),
+                                       seeds[i], onsets[i], bool(terminated_at[i]), wall,
+                                       metas[i]))
     return recorder.finish(lengths, out_metas)

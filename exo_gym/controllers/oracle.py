@@ -152,24 +152,32 @@ class TrueFaultCancellation:
         info : dict
             The env's step info (``info["fault"]["torque_added"]``, N m, (7,)).
         """
-        added = fault_torque_from_info(info)
-        noise = info["fault"].get("torque_noise")
-        noise = (np.zeros(N_JOINTS) if noise is None
-                 else np.asarray(noise, dtype=float).reshape(N_JOINTS))
+        added = self._fault_values(info, "torque_added", float)
+        noise = (np.zeros_like(added) if info["fault"].get("torque_noise") is None
+                 else self._fault_values(info, "torque_noise", float))
         fault = added if self.params.cancel_noise else added - noise  # type: ignore[attr-defined]
         # Only where an actuator fault is present: elsewhere torque_added is noise and the
         # saturation of the noisy torque, not a fault.
-        fault = np.where(active_actuator_flags(info), fault, 0.0)
+        fault = np.where(self._fault_values(info, "active_actuator", bool), fault, 0.0)
         self._known = fault
         if self.params.oracle_model == "effectiveness":  # type: ignore[attr-defined]
-            types = info["fault"].get("type") or [""] * N_JOINTS
-            loe = np.array([t == LOE_TYPE for t in types], dtype=bool)
+            loe = self._loe_mask(info["fault"].get("type"))
             cmd = self.last_action  # type: ignore[attr-defined]
             seen = loe & (np.abs(cmd) > 1e-9)  # a zero command keeps the last period's gain
             ratio = (added - noise) / np.where(seen, cmd, 1.0)
             self._gain = np.where(seen, 1.0 + ratio, np.where(loe, self._gain, 1.0))
             fault = np.where(loe, 0.0, fault)
         self._fault = fault
+
+    def _fault_values(self, info: dict, key: str, dtype: type) -> np.ndarray:
+        """``info["fault"][key]`` as the oracle's state shape, (7,) (ValueError naming the
+        key otherwise)."""
+        return _fault_vector(info, key, dtype)
+
+    def _loe_mask(self, types: Any) -> np.ndarray:
+        """Joints whose only present fault is a loss of effectiveness, from
+        ``info["fault"]["type"]`` (7 strings, or None)."""
+        return np.array([t == LOE_TYPE for t in (types or [""] * N_JOINTS)], dtype=bool)
 
     def _control(self, meas: Measurement) -> np.ndarray:
         return self._oracle_command(super()._control(meas))  # type: ignore[misc]

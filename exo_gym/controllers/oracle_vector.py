@@ -47,7 +47,10 @@ def _fault_rows(info: Any, key: str, n: int, dtype: type) -> np.ndarray:
 
 class TrueFaultCancellationRows:
     """Mixin before :class:`TrueFaultCancellation` and a controller over copies: the
-    known fault, its torque and the effectiveness per copy, (n, 7)."""
+    known fault, its torque and the effectiveness per copy, (n, 7).
+    :meth:`TrueFaultCancellation.observe_info` then takes the vector env's batched
+    ``info`` (``info["fault"]["torque_added"]`` of shape (n, 7), ``type`` one tuple of 7
+    strings per copy)."""
 
     num_envs: int
     params: Any
@@ -67,34 +70,15 @@ class TrueFaultCancellationRows:
         self._known = with_rows(self._known, rows, 0.0)
         self._gain = with_rows(self._gain, rows, 1.0)
 
-    def observe_info(self, info: dict) -> None:
-        """Store each copy's fault of the step just taken (called after ``venv.step``).
+    def _fault_values(self, info: dict, key: str, dtype: type) -> np.ndarray:
+        """``info["fault"][key]`` of the batched ``info``, (n, 7)."""
+        return _fault_rows(info, key, self.num_envs, dtype)
 
-        Parameters
-        ----------
-        info : dict
-            The vector env's batched step info: ``info["fault"]`` with
-            ``torque_added``, ``torque_noise`` (N m, (n, 7)), ``active_actuator``
-            ((n, 7) bools) and, for ``oracle_model = "effectiveness"``, ``type`` (one
-            tuple of 7 strings per copy).
-        """
-        n = self.num_envs
-        added = _fault_rows(info, "torque_added", n, float)
-        noise = (np.zeros((n, N_JOINTS)) if info["fault"].get("torque_noise") is None
-                 else _fault_rows(info, "torque_noise", n, float))
-        fault = added if self.params.cancel_noise else added - noise
-        fault = np.where(_fault_rows(info, "active_actuator", n, bool), fault, 0.0)
-        self._known = fault
-        if self.params.oracle_model == "effectiveness":
-            types = info["fault"].get("type")
-            rows = [t or [""] * N_JOINTS for t in (types if types is not None else [None] * n)]
-            loe = np.array([[k == LOE_TYPE for k in t] for t in rows], dtype=bool)
-            cmd = self.last_action
-            seen = loe & (np.abs(cmd) > 1e-9)
-            ratio = (added - noise) / np.where(seen, cmd, 1.0)
-            self._gain = np.where(seen, 1.0 + ratio, np.where(loe, self._gain, 1.0))
-            fault = np.where(loe, 0.0, fault)
-        self._fault = fault
+    def _loe_mask(self, types: Any) -> np.ndarray:
+        """:meth:`TrueFaultCancellation._loe_mask` of every copy (one tuple each), (n, 7)."""
+        rows = types if types is not None else [None] * self.num_envs
+        return np.array([[k == LOE_TYPE for k in (t or [""] * N_JOINTS)] for t in rows],
+                        dtype=bool)
 
 
 class SMCOracleVector(TrueFaultCancellationRows, TrueFaultCancellation, SMCVector):
