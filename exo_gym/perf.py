@@ -161,9 +161,66 @@ class RawReplay:
         return n * copies
 
 
+RAW_WINDOW_STEPS = 2000
+"""Control steps of the window :func:`raw_steps_between` steps over and over."""
+
+
+@functools.cache
+def _process_replay() -> RawReplay:
+    """This process's raw-physics replay of the env's plant model (built once)."""
+    import gymnasium as gym
+
+    import exo_gym  # noqa: F401  (registers ExoFault-v0)
+
+    env: Any = gym.make("ExoFault-v0", terminate_on_fall=False).unwrapped
+    env.reset(seed=0)
+    return RawReplay(env.physics.model, env.physics.data, env.config.n_substeps)
+
+
+def raw_steps_between(start: float, stop: float) -> tuple[int, float]:
+    """Raw physics in this process between two instants of the system clock.
+
+    The machine's own reference for the 2-worker scaling: run in two processes at once
+    over the same interval and alone in one, it measures what a second busy core adds
+    to raw MuJoCo stepping in that very minute. The env's plant model (built once per
+    process) steps the first :data:`RAW_WINDOW_STEPS` control steps from the reset
+    state, zero control, over and over (the same window as the other raw runs).
+
+    Parameters
+    ----------
+    start, stop : float
+        Instants of ``time.time()`` (s, the clock every process shares); the stepping
+        starts at ``start``, or as soon as the model is built if later, and stops at the
+        first chunk of 50 control steps that ends after ``stop``.
+
+    Returns
+    -------
+    calls : int
+        ``mj_step`` calls made.
+    seconds : float
+        Time they took (s), from the actual start to the end of the last chunk.
+    """
+    if not stop > start:
+        raise ValueError(f"stop must be after start, got start={start!r}, stop={stop!r}")
+    replay = _process_replay()
+    replay.restart()
+    while (wait := start - time.time()) > 0:
+        time.sleep(min(wait, 0.05))
+    begun = time.time()
+    calls = done = 0
+    while time.time() < stop:
+        if done >= RAW_WINDOW_STEPS:
+            replay.restart()
+            done = 0
+        calls += replay.run(50)
+        done += 50
+    return calls, time.time() - begun
+
+
 def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
             episode_s: float = 2.0, progress: bool = True,
-            vec_envs: int = 256, sweep_batch: int | None = None) -> dict[str, Any]:
+            vec_envs: int = 256, sweep_batch: int | None = None,
+            raw_s: float = 3.0) -> dict[str, Any]:
     """Run every measurement.
 
     Parameters
@@ -183,6 +240,9 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
     sweep_batch : int, optional
         ``batch`` of the batched sweep measurements (default ``run_sweep``'s, 64); the
         full-job sweep has ``2 * sweep_batch`` episodes.
+    raw_s : float
+        Seconds (> 0) of each run of the machine's own 2-process reference (raw physics
+        in one process, and in two at once: :func:`raw_steps_between`).
 
     Returns
     -------
@@ -204,6 +264,8 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
     batch = DEFAULT_BATCH if sweep_batch is None else int(sweep_batch)
     if batch < 1:
         raise ValueError(f"sweep_batch must be >= 1, got {sweep_batch!r}")
+    if not raw_s > 0:
+        raise ValueError(f"raw_s must be > 0 (s), got {raw_s!r}")
 
     jobs = ["raw", "env_nominal", "env_paper", "vec_nominal", "vec_paper", "dynamics", "ctc",
             "smc", "pftc", "aftc", "vec_ctc", "vec_smc", "vec_pftc", "vec_aftc", "sweep1",
@@ -408,16 +470,33 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
     kinds = {"full": (2 * batch, batch), "small": (episodes, batch), "alone": (episodes, 1)}
     rates: dict[tuple[int, str], list[float]] = {(w, k): [] for w in (1, 2) for k in kinds}
     startups = []
+    # The machine's own 2-process scaling, just before the sweeps of each worker count:
+    # raw physics in both pool workers over one interval, and alone in this process.
+    machine: dict[int, list[float]] = {1: [], 2: []}
+    lead = 1.0  # s for a worker that has not built its model yet
+
+    def raw_at_once(run: Callable[..., Any], count: int) -> float:
+        start = time.time() + lead
+        out = list(run(raw_steps_between, [start] * count, [start + raw_s] * count))
+        return sum(calls / seconds for calls, seconds in out)
+
     for _ in range(repeats):
         t0 = time.perf_counter()
         with local_pool(2) as pool:
             sweep(2, pool, duration=0.05, n=4)  # every worker up, with its first env built
             startups.append(time.perf_counter() - t0)
+            machine[2].append(raw_at_once(pool.map, 2))
             for k, (n, b) in kinds.items():
                 rates[2, k].append(_median_rate(functools.partial(sweep, 2, pool, n=n, batch=b),
                                                 1))
+        machine[1].append(raw_at_once(map, 1))
         for k, (n, b) in kinds.items():
             rates[1, k].append(_median_rate(functools.partial(sweep, 1, n=n, batch=b), 1))
+    res["raw1_process_mj_step_per_s"] = float(statistics.median(machine[1]))
+    res["raw2_processes_mj_step_per_s"] = float(statistics.median(machine[2]))
+    res["raw_scaling_s"] = raw_s
+    machine_scaling = float(statistics.median(
+        [b / a for a, b in zip(machine[1], machine[2], strict=True)]))
     for k in kinds:
         for w in (1, 2):
             res[f"sweep{w}_{k}_episodes_per_s"] = float(statistics.median(rates[w, k]))
@@ -448,7 +527,9 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
                                 / res["sweep1_alone_episodes_per_s"]),
         "sweep_batch_gain": (res["sweep1_small_episodes_per_s"]
                              / res["sweep1_alone_episodes_per_s"]),
+        "raw_scaling": machine_scaling,
     }
+    res["ratio"]["sweep_scaling_vs_raw"] = res["ratio"]["sweep_scaling"] / machine_scaling
     res["machine"] = {
         "platform": platform.platform(), "processor": platform.processor() or platform.machine(),
         "cpus": os.cpu_count(), "python": platform.python_version(),
@@ -546,6 +627,13 @@ def to_markdown(res: dict[str, Any], command: str) -> str:
         f"workers in steady state (a pool started beforehand; one job each): scaling "
         f"{r['sweep_scaling']:.2f}x (target {TARGETS['sweep_scaling']}x, "
         f"{'met' if r['sweep_scaling'] >= TARGETS['sweep_scaling'] else 'missed'}). "
+        "The machine's own 2-process scaling, measured in the same run just before the "
+        "sweeps of each worker count: raw physics (`mj_step` alone, no Python around "
+        f"it, nothing shared) in two processes at once over {res['raw_scaling_s']:g} s "
+        f"makes {res['raw2_processes_mj_step_per_s']:,.0f} `mj_step`/s, "
+        f"{r['raw_scaling']:.2f}x one process alone "
+        f"({res['raw1_process_mj_step_per_s']:,.0f}); the sweep's scaling is "
+        f"{r['sweep_scaling_vs_raw']:.0%} of the machine's. "
         f"A sweep of {res['sweep_episodes']} episodes (one job, split in two halves for 2 "
         f"workers) makes {res['sweep1_small_episodes_per_s']:.2f} and "
         f"{res['sweep2_small_episodes_per_s']:.2f} episodes/s "
@@ -607,11 +695,18 @@ def to_markdown(res: dict[str, Any], command: str) -> str:
         "agents (`rl.load_policy_vector`) run over copies too; only factory policies "
         "(`module:function`) and the contact ground run one env per episode.",
         "* A sweep's episodes are independent processes' work: in steady state the "
-        "2-worker rate is bounded by the CPU time the two cores give the workers. The "
-        "machine is a 2-vCPU VM shared with other jobs: whatever else runs takes its "
-        "share of the second core (on a quiet machine a worker's episode costs the same "
-        "CPU time as one in the driver, within a few per cent, and the steady-state "
-        "scaling is close to 2x). `run_sweep` with `workers > 1` also starts a "
+        "2-worker rate is bounded by what the machine gives a second busy process, "
+        f"measured above with raw MuJoCo stepping ({r['raw_scaling']:.2f}x in this run). "
+        "The machine is a 2-vCPU VM shared with other jobs: a vCPU's speed moves from "
+        "minute to minute, and two busy vCPUs are often each slower than one alone, "
+        "which no code of a worker can change. With two full jobs, one per worker, the "
+        "sweep also waits for the slower of the two: the same job's time varies from run "
+        "to run on such a machine, so the wait takes part of what the second core adds. "
+        "Smaller jobs would balance better but share the vector env's fixed cost per "
+        "step among fewer copies (the half-job row above). After each batched job a "
+        "worker hands the freed heap back to the system (`malloc_trim`), so its resident "
+        "memory stays at one job's peak instead of growing from job to job. "
+        "`run_sweep` with `workers > 1` also starts a "
         "forkserver (which imports the env and controllers once) and its workers, "
         "which then build their first env; that start-up, paid once per call (pass a "
         "`local_pool` as `executor` to share it), is reported apart above.",

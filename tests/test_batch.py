@@ -112,6 +112,52 @@ def test_batch_recorder_rejects_bad_input() -> None:
         rec.add(np.zeros((2, 3)), np.zeros((2, 7)), {"label": np.array(["a"], dtype=object)})
     with pytest.raises(ValueError, match=r"lengths must be 2 ints in \[0, 0\]"):
         rec.finish([1, 0])
+    with pytest.raises(ValueError, match="metas must hold 2 mappings"):
+        rec.finish([0, 0], [{}])
+
+
+def test_batch_recorder_finish_ends_the_recording() -> None:
+    # finish hands each batched column over to the copies and releases it: the records
+    # are whole, and the recorder takes no further step nor a second finish.
+    rec = BatchRecorder(2, capacity=4)
+    for k in range(3):
+        rec.add(np.full((2, 3), float(k)), np.zeros((2, 7)), {"t": np.array([k, -k])})
+    first, second = rec.finish([3, 2])
+    assert np.array_equal(first["obs"][:, 0], [0.0, 1.0, 2.0])
+    assert np.array_equal(second["t"], [0.0, -1.0])
+    with pytest.raises(RuntimeError, match="has finished"):
+        rec.finish([3, 2])
+    with pytest.raises(RuntimeError, match="has finished"):
+        rec.add(np.zeros((2, 3)), np.zeros((2, 7)), {"t": np.zeros(2)})
+
+
+def _resident_mb() -> float:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * 4096 / 2**20
+
+
+@pytest.mark.skipif(sweep_mod._malloc_trim() is None, reason="needs glibc's malloc_trim")
+def test_release_heap_returns_freed_memory() -> None:
+    # Many heap blocks (below glibc's mmap threshold) freed behind one that stays: the
+    # allocator keeps their pages until malloc_trim hands them back.
+    blocks = [bytearray(4000) for _ in range(50_000)]  # ~200 MB of malloc'd blocks
+    keep = bytearray(4000)
+    del blocks
+    before = _resident_mb()
+    sweep_mod.release_heap()
+    after = _resident_mb()
+    assert before - after > 100.0, (before, after)
+    del keep
+
+
+def test_run_job_releases_the_heap_after_a_batch(monkeypatch: pytest.MonkeyPatch) -> None:
+    calls = []
+    monkeypatch.setattr(sweep_mod, "release_heap", lambda: calls.append(1) or True)
+    tasks = plan([PolicySpec("ctc")], ["nominal"], [0, 1], {"duration": 0.02})
+    (job,) = jobs(tasks, batch=2)
+    assert len(job) == 2
+    outcomes = run_job(job)
+    assert calls == [1] and all(isinstance(r, dict) for _, r in outcomes)
 
 
 # ---------------------------------------------------------------------- rollout

@@ -11,18 +11,22 @@ def test_perf_measures_every_row_and_renders_them() -> None:
     from exo_gym.perf import TARGETS, measure, to_markdown
 
     res = measure(repeats=1, steps=10, episodes=2, episode_s=0.05, progress=False,
-                  vec_envs=2, sweep_batch=2)
+                  vec_envs=2, sweep_batch=2, raw_s=0.2)
     ratios = dict(res["ratio"])
     for key in ("env_nominal", "vec_nominal", "closed_aftc", "closed_vec_aftc",
                 "closed_vec_pftc", "closed_vec_ctc", "closed_vec_smc", "vec_physics",
                 "sweep_scaling", "sweep_scaling_small", "sweep_scaling_alone",
-                "sweep_batch_gain"):
+                "sweep_batch_gain", "raw_scaling", "sweep_scaling_vs_raw"):
         assert np.isfinite(ratios[key]) and ratios[key] > 0.0, key
     text = to_markdown(res, "exo-gym perf (test)")
     assert "closed loop aftc over the vector env (2 copies, `make_vector`), per copy" in text
     assert f"| {TARGETS['closed_aftc']:.0%} |" in text
     assert text.count("| met |") + text.count("| missed |") == 4
     assert res["sweep_full_episodes"] == 4 and "4 episodes (two full jobs)" in text
+    assert f"{ratios['raw_scaling']:.2f}x one process alone" in text
+    # Two processes at once: each makes at most what one alone can (to within the
+    # machine's noise), so the pair makes at most about twice one alone.
+    assert 0.5 < ratios["raw_scaling"] < 2.6
     verdict = "met" if ratios["closed_vec_aftc"] >= TARGETS["closed_aftc"] else "missed"
     assert (f"AFTC closed-loop target (35%) is {verdict} per copy over 2 copies "
             f"({ratios['closed_vec_aftc']:.1%})") in text
@@ -66,3 +70,23 @@ def test_raw_replay_steps_the_window_of_the_run_it_is_paired_with() -> None:
     assert once.data.time == d.time and not once.data.ctrl.any()
     np.testing.assert_array_equal(once.data.qpos, d.qpos)
     env.close()
+
+
+def test_raw_steps_between_runs_over_the_interval_it_is_given() -> None:
+    """The machine reference steps from the given start until the stop instant, and
+    rejects an empty interval by name."""
+    import time
+
+    import pytest
+
+    from exo_gym.perf import _process_replay, raw_steps_between
+
+    _process_replay()  # built before the interval
+    start = time.time() + 0.1
+    calls, seconds = raw_steps_between(start, start + 0.2)
+    end = time.time()
+    assert end >= start + 0.2  # stepped on until the stop instant
+    assert calls > 0 and calls % (50 * _process_replay().n_substeps) == 0
+    assert 0.0 < seconds <= end - start  # not before the start instant
+    with pytest.raises(ValueError, match="stop must be after start"):
+        raw_steps_between(start, start)

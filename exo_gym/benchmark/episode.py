@@ -312,4 +312,6 @@ def execute_batch(
                                  metas=[_record_meta(spec, sc) for sc in scenarios])
     finally:
         venv.close()
-    return [_result(record, trace) for record, trace in zip(records, traces, strict=True)]
+    # Each record goes as soon as its result is made (a batch's records are large).
+    records.reverse()
+    return [_result(records.pop(), trace) for trace in traces]

@@ -345,6 +345,7 @@ class BatchRecorder:
         self._cols: dict[str, _BatchColumn] = {}
         self._n = 0
         self._none_nan = frozenset(f"diag.{k}" for k in none_as_nan)
+        self._finished = False
 
     def _put(self, name: str, value: Any) -> None:
         col = self._cols.get(name)
@@ -417,6 +418,7 @@ class BatchRecorder:
         reward : ndarray, shape (n,), optional
             The step's rewards.
         """
+        self._check_open()
         if self._n == self._capacity:
             self._capacity *= 2
             for col in self._cols.values():
@@ -432,7 +434,11 @@ class BatchRecorder:
         self._n += 1
 
     def finish(self, lengths: Any, metas: Any = None) -> list[EpisodeRecord]:
-        """Each copy's record, cut to its own episode length.
+        """Each copy's record, cut to its own episode length; ends the recording.
+
+        Each batched column is released as soon as it has been split among the copies,
+        so the peak memory is about one batch's columns, not two. The recorder takes no
+        further step nor a second ``finish``.
 
         Parameters
         ----------
@@ -445,17 +451,31 @@ class BatchRecorder:
         -------
         list of EpisodeRecord
             One per copy, in copy order.
+
+        Raises
+        ------
+        RuntimeError
+            If the recorder has already finished.
         """
+        self._check_open()
         lengths = [int(v) for v in lengths]
         if len(lengths) != self.n or min(lengths) < 0 or max(lengths) > self._n:
             raise ValueError(f"lengths must be {self.n} ints in [0, {self._n}], got {lengths}")
         metas = list(metas) if metas is not None else [{}] * self.n
-        out = []
-        for i, m in enumerate(lengths):
-            data = {}
-            for key, col in self._cols.items():
-                if col.data is None or col.first[i] >= m:
-                    continue
-                data[key] = col.data[:m, i].copy()
-            out.append(EpisodeRecord(data=data, meta=dict(metas[i])))
-        return out
+        if len(metas) != self.n:
+            raise ValueError(f"metas must hold {self.n} mappings, got {len(metas)}")
+        self._finished = True
+        data: list[dict[str, np.ndarray]] = [{} for _ in range(self.n)]
+        cols, self._cols = self._cols, {}
+        for key in list(cols):  # insertion order: every copy's columns in recorded order
+            col = cols.pop(key)
+            if col.data is not None:
+                for i, m in enumerate(lengths):
+                    if col.first[i] < m:
+                        data[i][key] = col.data[:m, i].copy()
+            del col  # the batched column goes before the next one is split
+        return [EpisodeRecord(data=d, meta=dict(m)) for d, m in zip(data, metas, strict=True)]
+
+    def _check_open(self) -> None:
+        if self._finished:
+            raise RuntimeError("this BatchRecorder has finished: start a new one")

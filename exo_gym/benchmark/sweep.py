@@ -15,6 +15,7 @@ local one; any ``concurrent.futures.Executor`` instance may be passed as well.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import functools
 import multiprocessing as mp
 import sys
 from collections.abc import Iterable, Mapping, Sequence
@@ -79,7 +80,42 @@ def run_job(job: tuple[Task, ...]) -> list[Outcome]:
                                 t0.env_kwargs, t0.env_id, [t.trace for t in job])
     except Exception:
         return [_run_safely(t) for t in job]
+    finally:
+        release_heap()
     return list(zip(job, results, strict=True))
+
+
+def release_heap() -> bool:
+    """Give the C heap's free memory back to the operating system (glibc only).
+
+    A batched job allocates and frees its records' columns, hundreds of MB; glibc's
+    allocator keeps much of it mapped, fragmented, so a worker's resident memory would
+    grow from job to job. ``malloc_trim(0)`` takes tens of milliseconds.
+
+    Returns
+    -------
+    bool
+        True if some memory was returned; False if none was, or where there is no glibc
+        (macOS, Windows, musl).
+    """
+    trim = _malloc_trim()
+    return trim is not None and trim(0) == 1
+
+
+@functools.cache
+def _malloc_trim() -> Any:
+    if not sys.platform.startswith("linux"):
+        return None
+    import ctypes
+    import ctypes.util
+
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        trim = libc.malloc_trim
+    except (OSError, AttributeError):
+        return None
+    trim.argtypes, trim.restype = [ctypes.c_size_t], ctypes.c_int
+    return trim
 
 
 def _batch_key(task: Task) -> Any:
