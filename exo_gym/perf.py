@@ -217,6 +217,33 @@ def raw_steps_between(start: float, stop: float) -> tuple[int, float]:
     return calls, time.time() - begun
 
 
+def timed_job(job: Any, start: float = 0.0) -> tuple[int, float, float]:
+    """Run one sweep job (:func:`~exo_gym.benchmark.sweep.run_job`) and time it.
+
+    Parameters
+    ----------
+    job : tuple of Task
+        A job of :func:`~exo_gym.benchmark.sweep.jobs`.
+    start : float, default 0
+        Instant of ``time.time()`` (s) to start at (the jobs given to a pool at once
+        start together, one per worker: a waiting worker takes no second job).
+
+    Returns
+    -------
+    pid : int
+        The process that ran it.
+    wall_s, cpu_s : float
+        Wall-clock and CPU time (s) the job took in that process.
+    """
+    from exo_gym.benchmark.sweep import run_job
+
+    while (wait := start - time.time()) > 0:
+        time.sleep(min(wait, 0.05))
+    w0, c0 = time.perf_counter(), time.process_time()
+    run_job(job)
+    return os.getpid(), time.perf_counter() - w0, time.process_time() - c0
+
+
 def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
             episode_s: float = 2.0, progress: bool = True,
             vec_envs: int = 256, sweep_batch: int | None = None,
@@ -259,7 +286,8 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
     import exo_gym
     from exo_gym import controllers
     from exo_gym.benchmark.spec import DEFAULT_BATCH, PolicySpec
-    from exo_gym.benchmark.sweep import local_pool, run_sweep
+    from exo_gym.benchmark.sweep import jobs as plan_jobs
+    from exo_gym.benchmark.sweep import local_pool, plan, run_sweep
 
     batch = DEFAULT_BATCH if sweep_batch is None else int(sweep_batch)
     if batch < 1:
@@ -416,7 +444,7 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
 
     # The closed loop over the vector env: one controller object for every copy
     # (controllers.make_vector), each copy stepping as often as the single loop above.
-    for name in controllers.available_vector():
+    for name in ("ctc", "smc", "pftc", "aftc"):
         venv = gym.make_vec("ExoFault-v0", num_envs=vec_envs, scenario="nominal",
                             terminate_on_fall=False)
         vpol = controllers.make_vector(name, venv)
@@ -480,6 +508,13 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
         out = list(run(raw_steps_between, [start] * count, [start + raw_s] * count))
         return sum(calls / seconds for calls, seconds in out)
 
+    # The full sweep's two jobs timed one by one, in the pool (one per worker) and in
+    # this process: how much longer a job takes with both cores busy, and how long the
+    # pair waits for the slower job.
+    full_jobs = plan_jobs(plan([PolicySpec("ctc")], ["nominal"], range(2 * batch),
+                               {"duration": episode_s}), batch, 2)
+    timed: dict[int, list[list[tuple[int, float, float]]]] = {1: [], 2: []}
+
     for _ in range(repeats):
         t0 = time.perf_counter()
         with local_pool(2) as pool:
@@ -489,9 +524,13 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
             for k, (n, b) in kinds.items():
                 rates[2, k].append(_median_rate(functools.partial(sweep, 2, pool, n=n, batch=b),
                                                 1))
+            at = [time.time() + lead] * len(full_jobs)
+            timed[2].append(list(pool.map(timed_job, full_jobs, at)))
         machine[1].append(raw_at_once(map, 1))
         for k, (n, b) in kinds.items():
             rates[1, k].append(_median_rate(functools.partial(sweep, 1, n=n, batch=b), 1))
+        timed[1].append([timed_job(j) for j in full_jobs])
+    res.update(_job_split(timed[1], timed[2]))
     res["raw1_process_mj_step_per_s"] = float(statistics.median(machine[1]))
     res["raw2_processes_mj_step_per_s"] = float(statistics.median(machine[2]))
     res["raw_scaling_s"] = raw_s
@@ -537,6 +576,39 @@ def measure(repeats: int = 5, steps: int = 2000, episodes: int = 4,
         "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
     }
     return res
+
+
+def _job_split(alone: list[list[tuple[int, float, float]]],
+               pooled: list[list[tuple[int, float, float]]]) -> dict[str, float]:
+    """Where two jobs' 2-worker scaling goes, from their timings (medians over repeats).
+
+    Parameters
+    ----------
+    alone, pooled : list of list of (pid, wall s, cpu s)
+        Per repeat, each job's timing run one after the other in one process, and at
+        once in two (one per worker).
+
+    Returns
+    -------
+    dict
+        ``job_slowdown``: mean pooled over mean alone wall time (1: a busy second core
+        costs nothing); ``job_wait``: the slower pooled job over the mean (1: balanced);
+        ``job_scaling``: both alone over the slower pooled (= 2 / (slowdown * wait));
+        ``job_cpu_share``: pooled CPU time over wall time (1: the VM ran the workers
+        throughout).
+    """
+    out: dict[str, list[float]] = {"job_slowdown": [], "job_wait": [], "job_scaling": [],
+                                   "job_cpu_share": []}
+    for one, two in zip(alone, pooled, strict=True):
+        if len({pid for pid, _, _ in two}) != len(two):
+            raise RuntimeError("the pooled jobs did not run one per worker")
+        w1, w2 = [w for _, w, _ in one], [w for _, w, _ in two]
+        mean2 = statistics.fmean(w2)
+        out["job_slowdown"].append(mean2 / statistics.fmean(w1))
+        out["job_wait"].append(max(w2) / mean2)
+        out["job_scaling"].append(sum(w1) / max(w2))
+        out["job_cpu_share"].append(sum(c for _, _, c in two) / sum(w2))
+    return {k: float(statistics.median(v)) for k, v in out.items()}
 
 
 def _standing(res: dict[str, Any]) -> str:
@@ -633,7 +705,12 @@ def to_markdown(res: dict[str, Any], command: str) -> str:
         f"makes {res['raw2_processes_mj_step_per_s']:,.0f} `mj_step`/s, "
         f"{r['raw_scaling']:.2f}x one process alone "
         f"({res['raw1_process_mj_step_per_s']:,.0f}); the sweep's scaling is "
-        f"{r['sweep_scaling_vs_raw']:.0%} of the machine's. "
+        f"{r['sweep_scaling_vs_raw']:.0%} of the machine's. The same two jobs timed one "
+        "by one (`run_job`, one per worker, and one after the other in this process): a "
+        f"job took {res['job_slowdown'] - 1:+.0%} longer with both workers busy than "
+        f"alone, and the pair waited {res['job_wait'] - 1:.0%} for the slower job, so the "
+        f"jobs scale {res['job_scaling']:.2f}x; the workers had the CPU for "
+        f"{res['job_cpu_share']:.0%} of their jobs' time. "
         f"A sweep of {res['sweep_episodes']} episodes (one job, split in two halves for 2 "
         f"workers) makes {res['sweep1_small_episodes_per_s']:.2f} and "
         f"{res['sweep2_small_episodes_per_s']:.2f} episodes/s "
@@ -698,12 +775,16 @@ def to_markdown(res: dict[str, Any], command: str) -> str:
         "2-worker rate is bounded by what the machine gives a second busy process, "
         f"measured above with raw MuJoCo stepping ({r['raw_scaling']:.2f}x in this run). "
         "The machine is a 2-vCPU VM shared with other jobs: a vCPU's speed moves from "
-        "minute to minute, and two busy vCPUs are often each slower than one alone, "
-        "which no code of a worker can change. With two full jobs, one per worker, the "
-        "sweep also waits for the slower of the two: the same job's time varies from run "
-        "to run on such a machine, so the wait takes part of what the second core adds. "
-        "Smaller jobs would balance better but share the vector env's fixed cost per "
-        "step among fewer copies (the half-job row above). After each batched job a "
+        "minute to minute, and two busy vCPUs are often each slower than one alone "
+        f"(here a job took {res['job_slowdown'] - 1:+.0%} longer beside another while "
+        f"the VM ran the workers {res['job_cpu_share']:.0%} of the time), which no code "
+        "of a worker can change. With two full jobs, one per worker, the sweep also "
+        f"waits for the slower of the two ({res['job_wait'] - 1:.0%} here): the same "
+        "job's time varies from run to run on such a machine. Smaller jobs would balance "
+        "better but share the vector env's fixed cost per step among fewer copies (the "
+        "half-job row above). What is left between the jobs' scaling and the sweep's is "
+        "the driver's part (planning, storing each line with fsync) and the pool's "
+        "messages. After each batched job a "
         "worker hands the freed heap back to the system (`malloc_trim`), so its resident "
         "memory stays at one job's peak instead of growing from job to job. "
         "`run_sweep` with `workers > 1` also starts a "

@@ -27,6 +27,11 @@ def test_perf_measures_every_row_and_renders_them() -> None:
     # Two processes at once: each makes at most what one alone can (to within the
     # machine's noise), so the pair makes at most about twice one alone.
     assert 0.5 < ratios["raw_scaling"] < 2.6
+    # The jobs' split (one repeat): two jobs' scaling is 2 over the slowdown and the wait.
+    split = res["job_scaling"] * res["job_slowdown"] * res["job_wait"]
+    assert abs(split - 2.0) < 1e-9
+    assert res["job_wait"] >= 1.0 and 0.0 < res["job_cpu_share"] <= 1.05
+    assert f"the jobs scale {res['job_scaling']:.2f}x" in text
     verdict = "met" if ratios["closed_vec_aftc"] >= TARGETS["closed_aftc"] else "missed"
     assert (f"AFTC closed-loop target (35%) is {verdict} per copy over 2 copies "
             f"({ratios['closed_vec_aftc']:.1%})") in text
@@ -90,3 +95,21 @@ def test_raw_steps_between_runs_over_the_interval_it_is_given() -> None:
     assert 0.0 < seconds <= end - start  # not before the start instant
     with pytest.raises(ValueError, match="stop must be after start"):
         raw_steps_between(start, start)
+
+
+def test_job_split_accounts_for_the_two_jobs_scaling() -> None:
+    """Two jobs of 10 s alone; side by side one takes 11 s and the other 12 s with 11 s
+    of CPU: 15 % slower, a 4.3 % wait for the slower, 20/12 scaling, 22/23 CPU share."""
+    import pytest
+
+    from exo_gym.perf import _job_split
+
+    alone = [[(1, 10.0, 10.0), (1, 10.0, 10.0)]]
+    split = _job_split(alone, [[(2, 11.0, 11.0), (3, 12.0, 11.0)]])
+    assert split["job_slowdown"] == pytest.approx(1.15)
+    assert split["job_wait"] == pytest.approx(12.0 / 11.5)
+    assert split["job_scaling"] == pytest.approx(20.0 / 12.0)
+    assert split["job_cpu_share"] == pytest.approx(22.0 / 23.0)
+    assert split["job_scaling"] * split["job_slowdown"] * split["job_wait"] == pytest.approx(2.0)
+    with pytest.raises(RuntimeError, match="one per worker"):
+        _job_split(alone, [[(2, 11.0, 11.0), (2, 12.0, 11.0)]])
