@@ -88,13 +88,12 @@ class ExoFaultEnv(gym.Env):
         self.body = body_model(cfg.subject)
         jp = JointParams()
         if cfg.torque_limits is not None:
-            kinds = {n.split("_")[0]: v for n, v in zip(JOINT_NAMES, cfg.torque_limits,
-                                                        strict=True)}
-            jp = JointParams(torque_limit_nm=kinds)
+            # One limit per joint: the plant's actuators, the action space, the fault
+            # engine and info all use limit i for joint i (left and right may differ).
+            jp = JointParams(torque_limit_nm=dict(zip(JOINT_NAMES, cfg.torque_limits,
+                                                      strict=True)))
         self._joint_params = jp
         self.torque_limits = jp.torque_limits()
-        if cfg.torque_limits is not None:
-            self.torque_limits = np.array(cfg.torque_limits, dtype=float)
         timestep = 1.0 / cfg.physics_hz
         self._timestep = timestep
         self.nominal = self._new_nominal(

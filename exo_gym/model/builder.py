@@ -40,7 +40,7 @@ CUFF_FRACTION: dict[str, float] = {"thigh": 0.5, "shank": 0.5}
 
 @dataclass(frozen=True)
 class JointParams:
-    """Joint friction, armature and torque limits, per joint kind.
+    """Joint friction, armature and torque limits, per joint kind (limits per joint too).
 
     Parameters
     ----------
@@ -52,7 +52,8 @@ class JointParams:
     armature_kgm2 : dict
         Reflected rotor inertia (kg m^2) per kind; part of the nominal model.
     torque_limit_nm : dict
-        Actuator saturation (N m) per kind.
+        Actuator saturation (N m) per kind, or per joint: a joint name's entry
+        (``hip_r``) overrides its kind's (``hip``), so the seven limits may all differ.
     friction_scale : tuple of float, optional
         Per-joint multipliers of damping and Coulomb friction (canonical order), used
         by plant uncertainty.
@@ -69,8 +70,13 @@ class JointParams:
     friction_scale: tuple[float, ...] = (1.0,) * 7
 
     def torque_limits(self) -> np.ndarray:
-        """Torque limits (N m), shape (7,), canonical order."""
-        return np.array([self.torque_limit_nm[KIND[n]] for n in JOINT_NAMES], dtype=float)
+        """Torque limits (N m), shape (7,), canonical order.
+
+        Each joint's own entry of ``torque_limit_nm`` if it has one, else its kind's.
+        """
+        lim = self.torque_limit_nm
+        return np.array([lim[n] if n in lim else lim[KIND[n]] for n in JOINT_NAMES],
+                        dtype=float)
 
 
 def _axis(kind: str, reversed_: bool) -> list[float]:
