@@ -147,3 +147,27 @@ def test_records_without_a_later_metric_read_as_nan() -> None:
     df = records_frame([rec])
     assert list(df.columns[4:4 + len(METRIC_NAMES)]) == list(METRIC_NAMES)
     assert df[METRIC_NAMES[-1]].isna().all() and (df[METRIC_NAMES[0]] == 1.0).all()
+
+
+@pytest.mark.parametrize("name", ["../../etc/passwd", "/etc/passwd", "traces/../../outside.npz",
+                                  "traces/../../../etc/hostname"])
+def test_a_trace_path_outside_its_store_is_refused(tmp_path: Path, name: str) -> None:
+    store = tmp_path / "store"
+    store.mkdir()
+    # A file the path would reach if it were followed (the refusal must not depend on it).
+    np.savez(tmp_path / "outside.npz", x=np.zeros(2))
+    with pytest.raises(ValueError, match=r"trace .*outside the store"):
+        load_trace(store, {"trace": name, "key_id": "k"})
+
+
+def test_a_trace_path_through_a_symlink_out_of_the_store_is_refused(tmp_path: Path) -> None:
+    store, elsewhere = tmp_path / "store", tmp_path / "elsewhere"
+    store.mkdir()
+    elsewhere.mkdir()
+    np.savez(elsewhere / "t.npz", x=np.zeros(2))
+    (store / "traces").symlink_to(elsewhere, target_is_directory=True)
+    with pytest.raises(ValueError, match="outside the store"):
+        load_trace(store, {"trace": "traces/t.npz"})
+    # Inside the store, a missing file is simply no trace.
+    (store / "traces").unlink()
+    assert load_trace(store, {"trace": "traces/missing.npz"}) is None

@@ -255,10 +255,38 @@ def load_results(out_dir: str | Path) -> Any:
 
 
 def load_trace(out_dir: str | Path, record: Mapping[str, Any]) -> dict[str, np.ndarray] | None:
-    """The compact trace of a record (a row of :func:`load_results`), or None."""
-    name = record.get("trace") or ""
-    path = Path(out_dir) / str(name)
-    if not name or not path.is_file():
+    """The compact trace of a record (a row of :func:`load_results`), or None.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        Store directory.
+    record : mapping
+        A stored record; its ``trace`` field is a path relative to the store.
+
+    Returns
+    -------
+    dict of str to ndarray or None
+        The trace's arrays (read without unpickling); None when the record names no
+        trace or its file is missing.
+
+    Raises
+    ------
+    ValueError
+        If the ``trace`` path is absolute or resolves (``..``, symbolic links) outside
+        the store directory: a store line never makes the reader open another file.
+    """
+    name = str(record.get("trace") or "")
+    if not name:
+        return None
+    root = Path(out_dir).resolve()
+    rel = Path(name)
+    path = (root / rel).resolve()
+    if rel.is_absolute() or not path.is_relative_to(root):
+        raise ValueError(f"trace {name!r} of record {record.get('key_id', '?')!r} resolves "
+                         f"outside the store {str(root)!r}: refused (a trace is a path "
+                         f"inside the store, e.g. '{TRACE_DIR}/<key_id>.npz')")
+    if not path.is_file():
         return None
     with np.load(path, allow_pickle=False) as npz:
         return {k: npz[k] for k in npz.files}
