@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed-stamp
 QUICK_OUT ?= scratch/quick
 # Every controller and every committed RL agent.
 POLICIES := --policy ctc --policy smc --policy smc_oracle --policy pftc --policy pftc_oracle \
-	--policy aftc --policy aftc_oracle $(foreach a,$(sort $(wildcard baselines/agents/*/model.zip)),--policy sb3:$(a))
+	--policy aftc --policy aftc_oracle $(foreach a,$(sort $(wildcard baselines/agents/*/agent.json)),--policy sb3:$(patsubst %/,%,$(dir $(a))))
 
 # The oracles told the true effectiveness of a lost actuator instead of its lost torque (in the
 # full leaderboards, not in the quick one).
@@ -36,7 +36,7 @@ lint: $(STAMP)
 
 leaderboard: $(STAMP)
 	MUJOCO_GL=egl $(VENV)/bin/exo-gym leaderboard --suite paper --seeds 5 $(POLICIES) $(EFFECTIVENESS_ORACLES) \
-	  --section results/contact --out results
+	  --section results/contact --out results --force
 
 # The contact ground: model-based controllers only (the RL agents were trained on ExoFault-v0),
 # each with the set it starts from on this ground (envs/params/contact, tuned there with the same
@@ -53,7 +53,7 @@ CONTACT_POLICIES := --policy ctc --policy smc --policy smc_oracle --policy pftc 
 	--policy 'aftc?params_path="envs/params/aftc.yaml"'
 leaderboard-contact: $(STAMP)
 	MUJOCO_GL=egl $(VENV)/bin/exo-gym leaderboard --suite contact --env-id ExoFaultContact-v0 \
-	  --duration 20 --seeds 5 $(CONTACT_POLICIES) --out results/contact
+	  --duration 20 --seeds 5 $(CONTACT_POLICIES) --out results/contact --force
 	$(VENV)/bin/python -m exo_gym.benchmark.holds --out results/contact/holds.md --no-progress
 	MUJOCO_GL=egl $(VENV)/bin/python -m exo_gym.benchmark.support_figure --out results/contact/figures/double_support.png
 

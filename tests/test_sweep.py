@@ -48,7 +48,7 @@ def test_worker_count_does_not_change_the_numbers(tmp_path: Path) -> None:
     pd.testing.assert_frame_equal(numbers(one), numbers(two))
     assert not one["key_id"].duplicated().any()
     # Seeds matter: different seeds give different numbers.
-    a = one[(one["label"] == "exo_gym.benchmark.synthetic:make_policy")
+    a = one[(one["label"] == "synthetic_pd")
             & (one["scenario"] == "clean")]
     assert a["rmse_deg"].nunique() == 3
 

@@ -3,11 +3,15 @@
 Examples::
 
     exo-gym bench --policy aftc,smc --scenario knee_loe50 --seeds 0-9 --duration 6
-    exo-gym bench --policy "pftc?xi3=5" --policy sb3:baselines/ppo.zip --seeds 4 --workers 2
+    exo-gym bench --policy "pftc?xi3=5" --policy sb3:baselines/agents/sac_pure --seeds 4
+    exo-gym bench --policy my_controller.py:make_pd --scenario nominal
 
 Seeds: ``N`` (a count: 0..N-1), ``A-B`` (inclusive range) or ``1,5,7``. Policies: names
-(comma lists or repeated ``--policy``), ``sb3:path.zip``, ``module:factory``, each
-optionally with parameters ``name?key=value&key=value``. Results go to ``--out`` (see
+(comma lists or repeated ``--policy``; built-in, registered or from the entry-point group
+``exo_gym.policies``), ``sb3:<agent dir>``, ``path/to/file.py:factory``,
+``module:factory``, each optionally with parameters ``name?key=value&key=value``. Every
+policy is built once before any episode runs, so a bad name or parameter is an error
+before any work. Results go to ``--out`` (see
 ``exo_gym.benchmark.store``); a rerun skips what is done. Heavy modules are imported in
 :func:`run` only, so ``--help`` stays fast.
 """
@@ -62,7 +66,8 @@ def split_list(values: list[str] | None) -> list[str]:
 def add_common(parser: argparse.ArgumentParser, out_default: str, workers_default: int) -> None:
     """Options shared by ``bench`` and ``leaderboard``."""
     parser.add_argument("--policy", action="append", metavar="NAME",
-                        help="policy name(s): comma list or repeated; sb3:PATH.zip; name?k=v")
+                        help="policy name(s): comma list or repeated; sb3:AGENT_DIR; "
+                             "file.py:factory; module:factory; name?k=v")
     parser.add_argument("--scenario", action="append", metavar="NAME",
                         help="scenario name(s) or card path(s): comma list or repeated")
     parser.add_argument("--duration", type=float, default=None, metavar="S",
@@ -82,6 +87,17 @@ def add_common(parser: argparse.ArgumentParser, out_default: str, workers_defaul
     parser.add_argument("--env-id", default=DEFAULT_ENV_ID, metavar="ID",
                         help=f"Gymnasium id of the env (default {DEFAULT_ENV_ID})")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--trust-pickle", action="store_true",
+                        help="allow loading SB3 .zip agents, which unpickle (can run code)")
+
+
+def with_trust(spec: Any, trust_pickle: bool) -> Any:
+    """An ``sb3:`` spec with ``trust_pickle=True`` when ``--trust-pickle`` was given."""
+    from exo_gym.benchmark.spec import SB3_PREFIX, PolicySpec
+
+    if not trust_pickle or not spec.name.startswith(SB3_PREFIX):
+        return spec
+    return PolicySpec(spec.name, {**spec.params, "trust_pickle": True}, spec.label)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -133,7 +149,8 @@ def run(args: argparse.Namespace) -> int:
 
     check_common(args)
     seeds = parse_seeds(args.seeds)
-    policies = [PolicySpec.parse(p) for p in split_list(args.policy)]
+    policies = [with_trust(PolicySpec.parse(p), args.trust_pickle)
+                for p in split_list(args.policy)]
     scenarios = split_list(args.scenario)
     if not policies:
         raise ValueError("give at least one --policy")

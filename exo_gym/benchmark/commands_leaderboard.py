@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import os
 import shlex
+from pathlib import Path
 from typing import Any
 
 from exo_gym.benchmark.commands_bench import (
@@ -24,6 +25,7 @@ from exo_gym.benchmark.commands_bench import (
     env_kwargs,
     parse_seeds,
     split_list,
+    with_trust,
 )
 
 DEFAULT_POLICIES: tuple[str, ...] = ("ctc", "smc", "smc_oracle", "pftc", "pftc_oracle", "aftc",
@@ -42,9 +44,37 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--bootstrap-seed", type=int, default=0, metavar="S",
                         help="bootstrap seed (default 0)")
     parser.add_argument("--no-figures", action="store_true", help="skip the figures")
+    parser.add_argument("--force", action="store_true",
+                        help="allow writing into the committed results/ of this checkout")
     parser.add_argument("--section", action="append", default=None, metavar="DIR",
                         help="append another leaderboard directory's overall table and time "
                              "walked (e.g. results/contact; repeatable)")
+
+
+def committed_results_dir() -> Path | None:
+    """The ``results/`` directory of the git checkout exo_gym runs from (None if none)."""
+    root = Path(__file__).resolve().parents[2]
+    return root / "results" if (root / ".git").exists() else None
+
+
+def check_out_dir(out: str | os.PathLike[str], force: bool) -> None:
+    """Refuse to write into the checkout's committed ``results/`` without ``--force``.
+
+    Parameters
+    ----------
+    out : path
+        The ``--out`` directory.
+    force : bool
+        ``--force`` was given.
+    """
+    committed = committed_results_dir()
+    if committed is None or force:
+        return
+    target = Path(out).resolve()
+    if target == committed or committed in target.parents:
+        raise ValueError(f"--out {os.fspath(out)} is inside the committed results "
+                         f"({committed}); pass --force to regenerate them, or choose "
+                         "another --out")
 
 
 def _suite_seeds(seeds: Any) -> list[int]:
@@ -72,7 +102,11 @@ def command_line(args: argparse.Namespace) -> str:
         parts += ["--bootstrap-seed", str(args.bootstrap_seed)]
     for d in getattr(args, "section", None) or []:
         parts += ["--section", os.fspath(d)]
+    if getattr(args, "trust_pickle", False):
+        parts += ["--trust-pickle"]
     parts += ["--out", os.fspath(args.out)]
+    if getattr(args, "force", False):
+        parts += ["--force"]
     return shlex.join(parts)
 
 
@@ -183,7 +217,6 @@ def policy_source(name: str, params: dict[str, Any] | None = None,
 def run(args: argparse.Namespace) -> int:
     """Run the suite and write the leaderboard; returns the exit code."""
     import json
-    from pathlib import Path
 
     from exo_gym.benchmark.leaderboard import write_leaderboard
     from exo_gym.benchmark.spec import PolicySpec
@@ -191,6 +224,7 @@ def run(args: argparse.Namespace) -> int:
     from exo_gym.controllers import registered_ground
 
     check_common(args)
+    check_out_dir(args.out, args.force)
     if args.resamples < 1:
         raise ValueError(f"--resamples must be >= 1, got {args.resamples}")
     for d in args.section or []:
@@ -208,7 +242,7 @@ def run(args: argparse.Namespace) -> int:
         seeds = seeds or _suite_seeds(suite.seeds)
         suite_policies = list(getattr(suite, "policies", None) or [])
     names = split_list(args.policy) or suite_policies or list(DEFAULT_POLICIES)
-    policies = [PolicySpec.parse(p) for p in names]
+    policies = [with_trust(PolicySpec.parse(p), args.trust_pickle) for p in names]
     df = run_sweep(policies, scenarios, seeds, os.fspath(args.out), env_kwargs=env_kwargs(args),
                    env_id=args.env_id, workers=args.workers, executor=args.executor,
                    address=args.address, trace_seeds=seeds[:1], progress=not args.no_progress,

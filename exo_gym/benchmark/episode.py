@@ -59,41 +59,37 @@ def make_policy(spec: PolicySpec, env: Any) -> Any:
     Parameters
     ----------
     spec : PolicySpec
-        ``sb3:path.zip`` loads through ``exo_gym.rl.load_policy(path, env, **params)``;
-        ``module:function`` calls ``function(env, **params)``; any other name goes to
-        ``exo_gym.controllers.make(name, env, **params)``.
+        ``sb3:<agent>`` loads through ``exo_gym.rl.load_policy(path, env, **params)``;
+        any other name goes to :func:`exo_gym.controllers.make`, which resolves built-in
+        controllers, registered policies, entry points and ``file.py:function`` /
+        ``module:function`` factories (:mod:`exo_gym.controllers.registry`).
     env : gymnasium.Env
 
     Returns
     -------
     object
-        A policy with ``reset``, ``predict`` and (optionally) ``diagnostics``.
+        A policy (:class:`exo_gym.controllers.protocol.Policy`).
 
     Raises
     ------
     ValueError
-        If the module an SB3 or factory name needs cannot be imported.
+        If the name cannot be resolved or the module an agent needs is not installed.
     """
     name, params = spec.name, dict(spec.params)
     if name.startswith(SB3_PREFIX):
-        try:
-            rl = importlib.import_module("exo_gym.rl")
-            load = rl.load_policy
-        except (ModuleNotFoundError, AttributeError) as exc:
-            raise ValueError(
-                f"policy {name!r} needs exo_gym.rl.load_policy, which is not available: {exc}"
-            ) from exc
-        return load(name[len(SB3_PREFIX) :], env, **params)
-    if ":" in name:
-        module, _, attr = name.partition(":")
-        try:
-            factory = getattr(importlib.import_module(module), attr)
-        except (ModuleNotFoundError, AttributeError) as exc:
-            raise ValueError(f"policy factory {name!r} cannot be imported: {exc}") from exc
-        return factory(env, **params)
+        return _rl_loader("load_policy")(name[len(SB3_PREFIX):], env, **params)
     from exo_gym import controllers
 
     return controllers.make(name, env, **params)
+
+
+def _rl_loader(attr: str) -> Any:
+    """``exo_gym.rl.<attr>``, or a ValueError saying what is missing."""
+    try:
+        return getattr(importlib.import_module("exo_gym.rl"), attr)
+    except (ModuleNotFoundError, AttributeError) as exc:
+        raise ValueError(f"trained agents need exo_gym.rl.{attr}, which is not available "
+                         f"({exc}); install the 'rl' extra") from exc
 
 
 def policy_env_kwargs(spec: PolicySpec, ground: str = "pinned") -> dict[str, Any]:
@@ -110,13 +106,13 @@ def policy_env_kwargs(spec: PolicySpec, ground: str = "pinned") -> dict[str, Any
         The env's ground, which picks the shipped set when the spec names none
         (:func:`exo_gym.controllers.shipped_param_path`).
     """
-    if spec.name.startswith(SB3_PREFIX) or ":" in spec.name:
-        return {}
+    from exo_gym import controllers
+
+    if spec.name not in controllers.available():
+        return {}  # only the built-in controllers' parameter files carry env settings
     pp = spec.params_path
     if pp is False:
         return {}  # the code defaults: no shipped parameter file, no tuned waist
-    from exo_gym import controllers
-
     return controllers.env_overrides(spec.name, pp if isinstance(pp, str) else None, ground)
 
 
@@ -221,7 +217,8 @@ def batchable(spec: PolicySpec, env_id: str = DEFAULT_ENV_ID,
     """Whether a policy's episodes can run together over the copies of a vector env.
 
     True on ``ExoFault-v0`` with pinned ground and no rendering for a controller with a
-    form over copies (``exo_gym.controllers.make_vector``: the laws and the oracles) and
+    form over copies (``exo_gym.controllers.make_vector``: the laws, the oracles and every
+    policy registered with a ``vector_factory``) and
     for a trained agent (``sb3:``, :func:`exo_gym.rl.load_policy_vector`); their
     episodes are then the same, bit for bit, as one by one.
     """
@@ -232,11 +229,11 @@ def batchable(spec: PolicySpec, env_id: str = DEFAULT_ENV_ID,
         return False
     if spec.name.startswith(SB3_PREFIX):
         return importlib.util.find_spec("stable_baselines3") is not None
-    if ":" in spec.name:
-        return False
     from exo_gym import controllers
 
-    return spec.name in controllers.available_vector()
+    if spec.name in controllers.available_vector():
+        return True
+    return controllers.lookup(spec.name).vector_factory is not None
 
 
 def make_vector_policy(spec: PolicySpec, venv: Any) -> Any:
@@ -250,9 +247,7 @@ def make_vector_policy(spec: PolicySpec, venv: Any) -> Any:
     """
     name, params = spec.name, dict(spec.params)
     if name.startswith(SB3_PREFIX):
-        from exo_gym.rl import load_policy_vector
-
-        return load_policy_vector(name[len(SB3_PREFIX):], venv, **params)
+        return _rl_loader("load_policy_vector")(name[len(SB3_PREFIX):], venv, **params)
     from exo_gym import controllers
 
     return controllers.make_vector(name, venv, **params)

@@ -119,13 +119,18 @@ class PolicySpec:
 
     @property
     def param_hash(self) -> str:
-        """Hash of the parameters (and of the model file's bytes for an SB3 policy)."""
+        """Hash of the spec's parameters (and of an SB3 model file's bytes), for labels.
+
+        An episode key's ``param_hash`` is the fuller identity of
+        :func:`exo_gym.benchmark.identity.policy_identity` (resolved parameter values,
+        factory sources, every file of an agent's directory).
+        """
         content: dict[str, Any] = {"params": self.params}
         if self.name.startswith(SB3_PREFIX):
             path = Path(self.name[len(SB3_PREFIX) :])
-            if not path.is_file():
-                raise ValueError(f"policy {self.name!r}: model file {str(path)!r} not found")
-            content["model_sha256"] = _file_digest(path)
+            if not path.exists():
+                raise ValueError(f"policy {self.name!r}: agent {str(path)!r} not found")
+            content["model_sha256"] = _file_digest(path) if path.is_file() else str(path)
         return stable_hash(content)
 
     @classmethod

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from exo_gym.benchmark.episode import DEFAULT_ENV_ID, batchable, execute, execute_batch
+from exo_gym.benchmark.identity import resolve_policies
 from exo_gym.benchmark.spec import (
     DEFAULT_BATCH,
     MAX_BATCH,
@@ -237,22 +238,46 @@ def plan(
         raise ValueError(f"seeds must be a non-empty list of non-negative ints, got {seeds}")
     if len(set(seeds)) != len(seeds):
         raise ValueError(f"seeds must be distinct, got {seeds}")
-    labels = [p.label for p in policies]
-    if len(set(labels)) != len(labels):
-        raise ValueError(f"policy labels must be distinct, got {labels}")
-    kwargs = dict(env_kwargs or {})
-    env_hash = stable_hash({"env_id": env_id, "env_kwargs": kwargs})
+    scenarios = list(scenarios)
+    if not scenarios or not policies:
+        return []
     version = code_version()
     traced = set(trace_seeds)
     idents = [scenario_identity(s, env_id) for s in scenarios]
+    check_scenario_names(scenarios, idents)
     tasks = []
-    for spec in policies:
-        param_hash = spec.param_hash
+    for r in resolve_policies(policies, scenarios[0], env_kwargs, env_id):
+        env_hash = stable_hash({"env_id": env_id, "env_kwargs": r.env_kwargs})
         for scenario, (name, sc_hash) in zip(scenarios, idents, strict=True):
             for seed in seeds:
-                key = EpisodeKey(spec.name, param_hash, name, sc_hash, seed, version, env_hash)
-                tasks.append(Task(key, spec, scenario, kwargs, env_id, seed in traced))
+                key = EpisodeKey(r.spec.name, r.identity, name, sc_hash, seed, version, env_hash)
+                tasks.append(Task(key, r.spec, scenario, r.env_kwargs, env_id, seed in traced))
     return tasks
+
+
+def check_scenario_names(scenarios: Sequence[Any], idents: Sequence[tuple[str, str]]) -> None:
+    """Raise ValueError if two different scenario cards of a sweep share one name.
+
+    Parameters
+    ----------
+    scenarios : sequence of str or Scenario
+        As given to the sweep (names, paths or objects).
+    idents : sequence of (name, hash)
+        :func:`scenario_identity` of each.
+    """
+    seen: dict[str, tuple[Any, str]] = {}
+    for scenario, (name, sc_hash) in zip(scenarios, idents, strict=True):
+        if name in seen and seen[name][1] != sc_hash:
+            first = seen[name][0]
+            raise ValueError(f"scenarios {_where(first)} and {_where(scenario)} are different "
+                             f"cards with the same name {name!r}; rename one")
+        seen.setdefault(name, (scenario, sc_hash))
+
+
+def _where(scenario: Any) -> str:
+    """A scenario's file (or its name) for messages."""
+    path = getattr(scenario, "source", None) or getattr(scenario, "path", None)
+    return repr(str(path if path is not None else scenario))
 
 
 def _record_extra(task: Task, result: Mapping[str, Any]) -> dict[str, Any]:

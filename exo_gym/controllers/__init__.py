@@ -23,6 +23,7 @@ floor of ``ExoFaultContact-v0``), overridden by the keyword arguments.
 
 from __future__ import annotations
 
+import functools
 import importlib
 from collections.abc import Mapping
 from pathlib import Path
@@ -35,6 +36,8 @@ from exo_gym.controllers.oracle import AFTCOracle, PFTCOracle, SMCOracle
 from exo_gym.controllers.oracle_vector import ORACLE_VECTORS
 from exo_gym.controllers.params import ParamsBase, SearchDim, resolve
 from exo_gym.controllers.pftc import PFTC, PFTCParams
+from exo_gym.controllers.protocol import Policy, VectorPolicy
+from exo_gym.controllers.registry import PolicyEntry, lookup, register, registered, unregister
 from exo_gym.controllers.smc import SMC, SMCParams
 from exo_gym.controllers.vector import VECTOR_CONTROLLERS as _LAWS
 from exo_gym.controllers.vector import VectorController
@@ -55,7 +58,7 @@ REGISTRY: dict[str, type[Controller]] = {
 
 
 def available() -> tuple[str, ...]:
-    """Names accepted by :func:`make`."""
+    """The built-in controllers' names (:func:`registered` adds the user's policies)."""
     return tuple(REGISTRY)
 
 
@@ -66,6 +69,12 @@ def controller_class(name: str) -> type[Controller]:
     except KeyError:
         raise ValueError(f"unknown controller {name!r}; allowed: {', '.join(REGISTRY)}") from None
 
+
+PARAM_ENV_KEYS: tuple[str, ...] = ("waist_profile",)
+"""Env settings a parameter set may carry in its ``env:`` section: the upper-body (waist)
+trajectory, which the paper tunes with the gains. Anything else there (torque limits,
+termination, duration, rates, friction...) would give one policy other conditions than the
+rest under the same scenario name, so it is refused."""
 
 GROUND_PARAM_DIRS: dict[str, str] = {"pinned": "", "contact": "contact"}
 """Ground -> sub-directory of ``envs/params`` holding the sets tuned on that ground."""
@@ -160,8 +169,11 @@ def make(name: str, env: Any, *, params_path: str | Path | bool | None = True,
     Returns
     -------
     Controller
-        A reset controller.
+        A reset controller (or, for a policy registered with :func:`register`, what its
+        factory returns; ``params_path`` is then not used).
     """
+    if name not in REGISTRY:
+        return lookup(name).factory(env, **params)
     cls = controller_class(name)
     if params_path is True:
         params_path = shipped_param_path(name, env_ground(env)) or False
@@ -194,6 +206,12 @@ def make_vector(name: str, env: Any, *, params_path: str | Path | bool | None = 
     VectorController
         A reset controller: ``predict`` maps (n, n_obs) observations to (n, 7) torques.
     """
+    if name not in REGISTRY and name not in VECTOR_CONTROLLERS:
+        entry = lookup(name)
+        if entry.vector_factory is None:
+            raise ValueError(f"policy {name!r} has no form over copies (register it with a "
+                             "vector_factory)")
+        return entry.vector_factory(env, **params)
     try:
         cls = VECTOR_CONTROLLERS[name]
     except KeyError:
@@ -246,13 +264,29 @@ def env_overrides(name: str, path: str | Path | None = None, ground: str = "pinn
     env = provenance.get("env") or {}
     if not isinstance(env, dict):
         raise ValueError(f"{path}: 'env' must be a mapping of gym.make keyword arguments")
+    refused = sorted(set(env) - set(PARAM_ENV_KEYS))
+    if refused:
+        raise ValueError(f"{path}: env setting(s) {refused} may not come with a parameter "
+                         f"set (allowed: {', '.join(PARAM_ENV_KEYS)}); give env settings to "
+                         "the whole sweep instead")
     return dict(env)
 
+
+def _register_builtins() -> None:
+    """Register the built-in controllers (their forms over copies and search spaces)."""
+    for name, cls in REGISTRY.items():
+        vector = functools.partial(make_vector, name) if name in VECTOR_CONTROLLERS else None
+        register(name, functools.partial(make, name), vector, cls.Params, replace=True,
+                 _builtin=True)
+
+
+_register_builtins()
 
 __all__ = [
     "AFTC",
     "CTC",
     "GROUND_PARAM_DIRS",
+    "PARAM_ENV_KEYS",
     "PFTC",
     "REGISTRY",
     "SMC",
@@ -265,18 +299,25 @@ __all__ = [
     "PFTCOracle",
     "PFTCParams",
     "ParamsBase",
+    "Policy",
+    "PolicyEntry",
     "SMCOracle",
     "SMCParams",
     "SearchDim",
     "VectorController",
+    "VectorPolicy",
     "available",
     "available_vector",
     "controller_class",
     "env_ground",
     "env_overrides",
+    "lookup",
     "make",
     "make_vector",
     "param_file_name",
+    "register",
+    "registered",
     "registered_ground",
     "shipped_param_path",
+    "unregister",
 ]
