@@ -307,12 +307,18 @@ def _driver_designs() -> list[Any]:
     return design.cached_designs() if design is not None else []
 
 
-def _init_worker(designs: list[Any]) -> None:
-    """Start a local worker with the driver's gait designs (each costs ~1 s to compute)."""
+def _init_worker(designs: list[Any], entries: Sequence[Any] = ()) -> None:
+    """Start a local worker with the driver's gait designs (each costs ~1 s to compute)
+    and the policies registered in the driver (:func:`exo_gym.controllers.register`)."""
     if designs:
         from exo_gym.gait.design import seed_designs
 
         seed_designs(designs)
+    if entries:
+        from exo_gym.controllers.registry import register
+
+        for e in entries:
+            register(e.name, e.factory, e.vector_factory, e.params, replace=True)
 
 
 def local_pool(workers: int) -> cf.ProcessPoolExecutor:
@@ -329,7 +335,15 @@ def local_pool(workers: int) -> cf.ProcessPoolExecutor:
     ctx = mp.get_context("forkserver")
     ctx.set_forkserver_preload(list(WORKER_PRELOAD))
     return cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
-                                  initializer=_init_worker, initargs=(_driver_designs(),))
+                                  initializer=_init_worker,
+                                  initargs=(_driver_designs(), _user_entries()))
+
+
+def _user_entries() -> list[Any]:
+    """The non-built-in policies registered in the driver (registered anew in workers)."""
+    from exo_gym.controllers.registry import user_entries
+
+    return user_entries()
 
 
 def _iter_results(work: list[tuple[Task, ...]], executor: Any, workers: int,

@@ -152,6 +152,17 @@ def registered() -> tuple[str, ...]:
     return tuple(_REGISTRY)
 
 
+def user_entries() -> list[PolicyEntry]:
+    """The policies registered in this process that are not built in.
+
+    A local sweep's workers register them anew (their factories are pickled by
+    reference, so they must be module-level functions or classes; a ``__main__`` script's
+    are found again by multiprocessing). On a Ray cluster, register in a module the
+    workers import, or declare an entry point.
+    """
+    return [e for e in _REGISTRY.values() if not e.builtin]
+
+
 def check_search_space(params: SearchSpace, name: str) -> None:
     """Raise ValueError unless ``params`` is None, a ParamsBase subclass or a bounds mapping."""
     if params is None:
@@ -328,4 +339,5 @@ __all__ = [
     "register",
     "registered",
     "unregister",
+    "user_entries",
 ]
