@@ -250,9 +250,10 @@ def test_tiny_ppo_residual_trains_loads_and_matches_the_harness(tmp_path: Path) 
     agent = _tiny_run(tmp_path, "ppo", "ExoFault-v0-residual",
                       ["--set", "n_steps=128", "--set", "batch_size=64", "--set", "n_epochs=2"],
                       256)
-    for f in ("model.zip", "obs_norm.json", "config.yml", "training.json", "README.md",
-              "learning_curve.csv", "learning_curve.png"):
+    for f in ("policy.pt", "agent.json", "obs_norm.json", "config.yml", "training.json",
+              "README.md", "learning_curve.csv", "learning_curve.png"):
         assert (agent / f).is_file(), f
+    assert not (agent / "model.zip").exists()  # the exported agent is pickle-free
     training = json.loads((agent / "training.json").read_text())
     assert training["budget"]["agent_steps"] == 256
     assert training["budget"]["env_steps"] <= 256 * training["budget"]["hold_k"]
@@ -265,7 +266,7 @@ def test_tiny_ppo_residual_trains_loads_and_matches_the_harness(tmp_path: Path) 
     assert np.all(np.abs(corr) <= 0.1 * policy.torque_map.limits + 1e-9)
     assert policy.training_budget["agent_steps"] == 256
 
-    result = execute(PolicySpec(f"sb3:{agent / 'model.zip'}"), "nominal", 0, {"duration": 0.5})
+    result = execute(PolicySpec(f"sb3:{agent}"), "nominal", 0, {"duration": 0.5})
     assert result["meta"]["uses_ground_truth"] is False
     assert result["meta"]["n_steps"] >= 1 and result["metrics"]
 

@@ -4,7 +4,13 @@
 its ``eval.csv`` (one row per deterministic evaluation) into one table;
 :func:`export_agent` writes ``baselines/agents/<name>/`` (model, normalisation
 statistics, exact config, training record, curve CSV and PNG, README) and evaluates the
-agent on the leaderboard's ``nominal`` scenario through the benchmark runner.
+agent on the leaderboard's ``nominal`` scenario through the benchmark runner. The agent
+directory is pickle-free (:mod:`exo_gym.rl.agent_format`); the run's own checkpoint
+stays an SB3 zip, for resuming.
+
+``python -m exo_gym.rl.export PATH`` converts an SB3 ``model.zip`` (or an agent directory
+holding one) to the pickle-free format beside it and checks that both give the same
+actions, bit for bit; it unpickles the zip, so run it only on a file you trust.
 """
 
 from __future__ import annotations
@@ -13,14 +19,17 @@ import datetime as dt_mod
 import json
 import platform
 import shutil
+import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
+from exo_gym.rl.agent_format import AGENT_FILE, WEIGHTS_FILE, export_network, load_network
 from exo_gym.rl.callbacks import checkpoint_dir
 from exo_gym.rl.policy import CONFIG_FILE, MODEL_FILE, OBS_NORM_FILE, TRAINING_FILE
+from exo_gym.rl.types import algorithm_class
 
 CURVE_COLUMNS: tuple[str, ...] = ("source", "agent_steps", "env_steps", "wall_time_s", "return",
                                   "return_std", "episode_time_s", "fell_fraction", "scenario")
@@ -131,7 +140,7 @@ def evaluate_nominal(agent_dir: str | Path, seed: int = 0,
 
     env = make_env(scenario)
     try:
-        policy = load_policy(Path(agent_dir) / MODEL_FILE, env)
+        policy = load_policy(Path(agent_dir), env)
         rec = rollout(policy, env, seed, record_diagnostics=False)
         duration = float(env.unwrapped.duration)
     finally:
@@ -183,9 +192,11 @@ def _readme(name: str, training: dict[str, Any]) -> str:
         f"return {ev['tune_eval']['mean_return']:.1f}, mean time reached "
         f"{ev['tune_eval']['mean_episode_time_s']:.2f} s, fell fraction "
         f"{ev['tune_eval']['fell_fraction']:.2f}.", "",
-        "Leaderboard use: policy `sb3:baselines/agents/" + name + "/model.zip`.", "",
+        "Leaderboard use: policy `sb3:baselines/agents/" + name + "`.", "",
         "## Files", "",
-        "* `model.zip`: SB3 model; `obs_norm.json`: observation normalisation statistics",
+        f"* `{WEIGHTS_FILE}`: the policy network's weights (torch state dict); `{AGENT_FILE}`: "
+        "how to rebuild the network; `obs_norm.json`: observation normalisation statistics "
+        "(nothing is unpickled on loading)",
         "* `config.yml`: the exact hyperparameter entry; `training.json`: this record as data",
         "* `learning_curve.csv`, `learning_curve.png`: from the run's Monitor and eval logs", "",
         "## Versions", "", *[f"* {k}: {val}" for k, val in v.items()], "",
@@ -217,7 +228,11 @@ def export_agent(run_dir: str | Path, agent_dir: str | Path, summary: dict[str, 
     if ckpt is None:
         raise ValueError(f"run {str(run_dir)!r} has no checkpoint to export")
     agent_dir.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(ckpt / "model.zip", agent_dir / MODEL_FILE)
+    # The run's own checkpoint (written by this training) is unpickled to export it.
+    model = algorithm_class(summary["algo"]).load(str(ckpt / MODEL_FILE), device="cpu")
+    export_network(model, agent_dir, summary["algo"])
+    if (agent_dir / MODEL_FILE).exists():
+        (agent_dir / MODEL_FILE).unlink()
     norm = agent_dir / OBS_NORM_FILE
     if (ckpt / OBS_NORM_FILE).is_file():
         shutil.copyfile(ckpt / OBS_NORM_FILE, norm)
@@ -274,3 +289,113 @@ def _eval_n(run_dir: Path) -> int:
         return 0
     e = pd.read_csv(ev)
     return int(e["n_episodes"].iloc[-1]) if not e.empty else 0
+
+
+def check_same_actions(model: Any, network: Any, n_obs: int = 512, seed: int = 0) -> int:
+    """Compare an SB3 model and its pickle-free network on random observations.
+
+    The observations are drawn as the network sees them (normalised, so within about
+    +-10): standard normal times 3, and a tenth of them at +-10.
+
+    Returns
+    -------
+    int
+        The number of observations compared.
+
+    Raises
+    ------
+    ValueError
+        At the first observation whose deterministic actions differ in any bit.
+    """
+    rng = np.random.default_rng(seed)
+    shape = tuple(model.observation_space.shape)
+    obs = 3.0 * rng.standard_normal((n_obs, *shape))
+    obs[: n_obs // 10] = 10.0 * np.sign(obs[: n_obs // 10])
+    for i, o in enumerate(obs):
+        a, _ = model.predict(o, deterministic=True)
+        b, _ = network.predict(o, deterministic=True)
+        if a.dtype != b.dtype or a.shape != b.shape or a.tobytes() != b.tobytes():
+            raise ValueError(f"observation {i}: the exported network's action {b} differs from "
+                             f"the SB3 model's {a}")
+    return n_obs
+
+
+def convert(path: str | Path, out: str | Path | None = None, n_obs: int = 512) -> Path:
+    """Convert an SB3 zip to the pickle-free format and check its actions.
+
+    Parameters
+    ----------
+    path : str or Path
+        An SB3 ``.zip`` or an agent directory holding ``model.zip`` (its
+        ``training.json`` names the algorithm; a zip alone is tried as PPO, SAC, TD3).
+    out : str or Path, optional
+        Directory for ``policy.pt`` and ``agent.json`` (default: the zip's directory).
+    n_obs : int
+        Observations of :func:`check_same_actions`.
+
+    Returns
+    -------
+    Path
+        The ``agent.json`` written.
+    """
+    import torch
+
+    from exo_gym.rl.types import ALGORITHMS
+
+    torch.set_num_threads(1)
+    p = Path(path)
+    zip_path = p / MODEL_FILE if p.is_dir() else p
+    if not zip_path.is_file() or zip_path.suffix != ".zip":
+        raise ValueError(f"path must be an SB3 .zip or a directory holding {MODEL_FILE}, "
+                         f"got {str(path)!r}")
+    target = Path(out) if out is not None else zip_path.parent
+    record = zip_path.parent / TRAINING_FILE
+    algos = ([json.loads(record.read_text(encoding="utf-8"))["algo"]] if record.is_file()
+             else list(ALGORITHMS))
+    model, algo = None, ""
+    for algo in algos:
+        try:
+            model = algorithm_class(algo).load(str(zip_path), device="cpu")
+            break
+        except Exception:  # another algorithm's zip
+            continue
+    if model is None:
+        raise ValueError(f"{zip_path}: not a {'/'.join(a.upper() for a in algos)} zip")
+    written = export_network(model, target, algo)
+    check_same_actions(model, load_network(target), n_obs)
+    return written
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m exo_gym.rl.export PATH [--out DIR] [--remove-zip]``."""
+    import argparse
+
+    p = argparse.ArgumentParser(
+        prog="python -m exo_gym.rl.export",
+        description="Convert an SB3 model.zip to the pickle-free agent format (policy.pt + "
+                    "agent.json) and check the actions are the same bit for bit. The zip is "
+                    "unpickled: run this only on a file you trust.")
+    p.add_argument("path", help="SB3 .zip, or an agent directory holding model.zip")
+    p.add_argument("--out", default=None, help="output directory (default: beside the zip)")
+    p.add_argument("--observations", type=int, default=512,
+                   help="random observations compared (default 512)")
+    p.add_argument("--remove-zip", action="store_true", help="delete the zip once converted")
+    args = p.parse_args(argv)
+    if args.observations < 1:
+        p.error(f"--observations must be >= 1, got {args.observations}")
+    try:
+        written = convert(args.path, args.out, args.observations)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    src = Path(args.path)
+    zip_path = src / MODEL_FILE if src.is_dir() else src
+    print(f"{written}: same actions as {zip_path} on {args.observations} observations")
+    if args.remove_zip:
+        zip_path.unlink()
+        print(f"removed {zip_path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

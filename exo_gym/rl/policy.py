@@ -1,11 +1,16 @@
 """A trained agent as a benchmark policy: :func:`load_policy` and :class:`AgentPolicy`.
 
-An agent directory (``baselines/agents/<name>/``) holds::
+An agent directory (``baselines/agents/<name>/``) holds (see :mod:`exo_gym.rl.agent_format`)::
 
-    model.zip          SB3 model (weights only matter; optimiser state is inert)
+    policy.pt          the policy network's weights (a torch state dict)
+    agent.json         how to rebuild the network (algorithm, policy class, arguments)
     obs_norm.json      observation normalisation statistics (absent: none)
     config.yml         the exact hyperparameter entry (zoo style) it was trained with
     training.json      algorithm, key, seed, budget, command, versions, evaluation
+
+None of it is unpickled. A directory holding an SB3 ``model.zip`` instead (a training
+run's own output), or a path to such a zip, loads only with ``trust_pickle=True``: SB3
+reads parts of a zip with cloudpickle, which can run code.
 
 :class:`AgentPolicy` is called on the env's own (1 kHz) observations and reproduces the
 training wrappers exactly: observation normalisation, the agent's action recomputed
@@ -23,11 +28,13 @@ from typing import Any
 import numpy as np
 
 from exo_gym.joints import N_JOINTS
+from exo_gym.rl.agent_format import AGENT_FILE, WEIGHTS_FILE, is_pickle_free, load_network
 from exo_gym.rl.config import AgentSpec, parse_entry, read_hyperparams
 from exo_gym.rl.types import algorithm_class
 from exo_gym.rl.wrappers import TorqueMap, hold_steps, make_controller
 
 MODEL_FILE = "model.zip"
+"""An SB3 zip (training checkpoints; loads only with ``trust_pickle=True``)."""
 OBS_NORM_FILE = "obs_norm.json"
 CONFIG_FILE = "config.yml"
 TRAINING_FILE = "training.json"
@@ -83,8 +90,9 @@ class AgentPolicy:
 
     Parameters
     ----------
-    model : stable_baselines3 BaseAlgorithm
-        Trained model with a [-1, 1]^7 action space.
+    model : stable_baselines3 BasePolicy
+        Trained policy network (or an SB3 model: anything with ``predict``,
+        ``observation_space`` and ``action_space``) with a [-1, 1]^7 action space.
     spec : AgentSpec
         Agent rate, residual settings (the rest is informative here).
     env : gymnasium.Env
@@ -282,7 +290,8 @@ class AgentPolicyVector:
         """Ground truth is not used."""
 
 
-def load_policy_vector(agent: str | Path, venv: Any, **params: Any) -> AgentPolicyVector:
+def load_policy_vector(agent: str | Path, venv: Any, *, trust_pickle: bool = False,
+                       **params: Any) -> AgentPolicyVector:
     """:func:`load_policy` for the copies of a vector env (:class:`AgentPolicyVector`).
 
     Raises
@@ -290,23 +299,27 @@ def load_policy_vector(agent: str | Path, venv: Any, **params: Any) -> AgentPoli
     ValueError
         As :func:`load_policy`.
     """
-    model, spec, obs_norm, name, budget = _load_agent(agent, params, "load_policy_vector")
+    model, spec, obs_norm, name, budget = _load_agent(agent, params, "load_policy_vector",
+                                                      trust_pickle)
     return AgentPolicyVector(model, spec, venv, obs_norm, name=name, training_budget=budget)
 
 
-def _load_agent(agent: str | Path, params: dict[str, Any],
-                caller: str) -> tuple[Any, AgentSpec, ObsNormalizer | None, str, Any]:
-    """Model (on the CPU, one torch thread), spec, normaliser, name and training budget of
+def _load_agent(agent: str | Path, params: dict[str, Any], caller: str, trust_pickle: bool
+                ) -> tuple[Any, AgentSpec, ObsNormalizer | None, str, Any]:
+    """Network (on the CPU, one torch thread), spec, normaliser, name and training budget of
     an agent directory or model file."""
     if params:
-        raise ValueError(f"{caller} takes no parameters, got {sorted(params)}")
+        raise ValueError(f"{caller} takes no parameters but trust_pickle, got {sorted(params)}")
+    if not isinstance(trust_pickle, bool):
+        raise ValueError(f"trust_pickle must be True or False, got {trust_pickle!r}")
+    spec, training, model_path, directory = read_agent(agent, trust_pickle=trust_pickle)
     import torch
 
     torch.set_num_threads(1)
-    spec, training, model_path, directory = read_agent(agent)
-    if not model_path.is_file():
-        raise ValueError(f"agent model {str(model_path)!r} not found")
-    model = algorithm_class(spec.algo).load(str(model_path), device="cpu")
+    if model_path.suffix == ".zip":  # trusted by the caller (read_agent refused it otherwise)
+        model = algorithm_class(spec.algo).load(str(model_path), device="cpu").policy
+    else:
+        model = load_network(directory)
     norm_path = directory / OBS_NORM_FILE
     obs_norm = ObsNormalizer.load(norm_path) if norm_path.is_file() else None
     return model, spec, obs_norm, directory.name, training.get("budget")
@@ -321,24 +334,61 @@ def _check_model(model: Any, obs_shape: tuple[int, ...]) -> None:
         raise ValueError(f"model action space must be (7,), got {model.action_space.shape}")
 
 
-def _agent_files(path: Path) -> tuple[Path, Path]:
+def refuse_zip(path: Path) -> ValueError:
+    """The error for an SB3 zip loaded without ``trust_pickle`` (one line, says why)."""
+    return ValueError(f"agent {str(path)!r} is an SB3 zip, which loads by unpickling and can run "
+                      "code; pass trust_pickle=True / --trust-pickle if you trust it, or convert "
+                      f"it with `python -m exo_gym.rl.export {path}`")
+
+
+def _agent_files(path: Path, trust_pickle: bool) -> tuple[Path, Path]:
+    """(file the network loads from, agent directory) of an agent path.
+
+    A directory with ``agent.json`` (or a path to its ``agent.json`` or ``policy.pt``)
+    is pickle-free; a ``.zip`` (or a directory holding only ``model.zip``) needs
+    ``trust_pickle``.
+    """
     if path.is_dir():
-        return path / MODEL_FILE, path
+        if is_pickle_free(path):
+            return path / AGENT_FILE, path
+        if (path / MODEL_FILE).is_file():
+            if not trust_pickle:
+                raise refuse_zip(path / MODEL_FILE)
+            return path / MODEL_FILE, path
+        raise ValueError(f"agent directory {str(path)!r} holds neither {AGENT_FILE} + "
+                         f"{WEIGHTS_FILE} nor an SB3 {MODEL_FILE}")
+    if path.is_file() and path.name in (AGENT_FILE, WEIGHTS_FILE):
+        return _agent_files(path.parent, trust_pickle)
     if path.is_file() and path.suffix == ".zip":
+        if not trust_pickle:
+            raise refuse_zip(path)
         return path, path.parent
-    raise ValueError(f"agent must be an agent directory or a model .zip, got {str(path)!r} "
-                     "(not found)")
+    hint = ""
+    if path.suffix == ".zip" and is_pickle_free(path.parent):
+        hint = (f"; {str(path.parent)!r} holds the agent in the pickle-free format: name the "
+                "directory")
+    raise ValueError(f"agent must be an agent directory (or its {AGENT_FILE}), or with "
+                     f"trust_pickle an SB3 .zip, got {str(path)!r} (not found){hint}")
 
 
-def read_agent(path: str | Path) -> tuple[AgentSpec, dict[str, Any], Path, Path]:
-    """Spec, training record, model file and directory of an agent.
+def read_agent(path: str | Path, trust_pickle: bool = False
+               ) -> tuple[AgentSpec, dict[str, Any], Path, Path]:
+    """Spec, training record, network file and directory of an agent.
+
+    Parameters
+    ----------
+    path : str or Path
+        Agent directory, its ``agent.json``, or (with ``trust_pickle``) an SB3 zip.
+    trust_pickle : bool
+        Accept an SB3 zip (nothing is loaded here; the flag only names the file).
 
     Raises
     ------
     ValueError
-        If the directory lacks ``training.json`` or ``config.yml``.
+        If the directory lacks ``training.json`` or ``config.yml``, or the agent is an
+        SB3 zip and ``trust_pickle`` is False.
     """
-    model_path, directory = _agent_files(Path(path))
+    model_path, directory = _agent_files(Path(path), trust_pickle)
     training_path, config_path = directory / TRAINING_FILE, directory / CONFIG_FILE
     if not training_path.is_file() or not config_path.is_file():
         raise ValueError(f"agent {str(directory)!r} needs {TRAINING_FILE} and {CONFIG_FILE} "
@@ -349,15 +399,21 @@ def read_agent(path: str | Path) -> tuple[AgentSpec, dict[str, Any], Path, Path]
     return run.spec, training, model_path, directory
 
 
-def load_policy(agent: str | Path, env: Any, **params: Any) -> AgentPolicy:
+def load_policy(agent: str | Path, env: Any, *, trust_pickle: bool = False,
+                **params: Any) -> AgentPolicy:
     """Load a trained agent (with its wrappers) as a policy for the benchmark harness.
 
     Parameters
     ----------
     agent : str or Path
-        Agent directory, or its ``model.zip`` (the other files are read beside it).
+        Agent directory (pickle-free: ``agent.json`` + ``policy.pt``), or its
+        ``agent.json``; with ``trust_pickle`` also an SB3 ``model.zip`` (the other files
+        are read beside it).
     env : gymnasium.Env
         The env the policy will control.
+    trust_pickle : bool
+        Allow an SB3 zip, which loads by unpickling and so can run code (default False:
+        refused with an error saying so).
     **params
         None are accepted (the agent's configuration is fixed by its files).
 
@@ -369,7 +425,9 @@ def load_policy(agent: str | Path, env: Any, **params: Any) -> AgentPolicy:
     Raises
     ------
     ValueError
-        On a missing file, unknown parameters, or an agent that does not fit ``env``.
+        On a missing file, unknown parameters, an SB3 zip without ``trust_pickle``, or
+        an agent that does not fit ``env``.
     """
-    model, spec, obs_norm, name, budget = _load_agent(agent, params, "load_policy")
+    model, spec, obs_norm, name, budget = _load_agent(agent, params, "load_policy",
+                                                      trust_pickle)
     return AgentPolicy(model, spec, env, obs_norm, name=name, training_budget=budget)
