@@ -215,7 +215,7 @@ def _tune(tmp_path, trials: int, *extra: str) -> int:
                  *extra])
 
 
-def test_tiny_study_end_to_end_writes_loadable_params_and_resumes(tmp_path) -> None:
+def test_tiny_study_end_to_end_writes_loadable_params_and_resumes(tmp_path, capsys) -> None:
     import gymnasium as gym
 
     import exo_gym  # noqa: F401
@@ -249,9 +249,9 @@ def test_tiny_study_end_to_end_writes_loadable_params_and_resumes(tmp_path) -> N
                                           for t in study.trials) == 1
     with open(path, encoding="utf-8") as fh:
         assert yaml.safe_load(fh)["tuning"]["trials"] == 4
-    # Another problem under the same study name is refused.
-    with pytest.raises(ValueError, match="another problem"):
-        _tune(tmp_path, 5, "--grouping", "shared")
+    # Another problem under the same study name is refused (one line, exit status 2).
+    assert _tune(tmp_path, 5, "--grouping", "shared") == 2
+    assert "another problem" in capsys.readouterr().err
 
 
 def test_report_from_a_stored_study(tmp_path) -> None:
@@ -292,3 +292,180 @@ def test_untuned_file_values_stay_under_every_trial_and_in_the_written_file(tmp_
     best = min(study.trials, key=lambda t: t.value)
     np.testing.assert_allclose(values["k"], best.user_attrs["controller_params"]["k"])
     assert prov["tuning"]["untuned_from_file"] == ["phi"]
+
+
+# ============================================================== a user's controller
+USER_PD = """
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from exo_gym.controllers.params import ParamsBase, SearchDim, spec
+
+CALLS = {"single": [], "vector": []}
+
+
+@dataclass(frozen=True)
+class PDParams(ParamsBase):
+    kp: float = field(default=300.0, metadata=spec(unit="N m/rad", doc="stiffness", gt=0.0,
+                                                   search=SearchDim(100.0, 1000.0, log=True)))
+    kd: float = field(default=30.0, metadata=spec(unit="N m s/rad", doc="damping", gt=0.0,
+                                                  search=SearchDim(5.0, 100.0, log=True)))
+
+
+class PD:
+    name = "user_pd"
+
+    def __init__(self, env, kp, kd):
+        self.s = env.unwrapped.observation_structure
+        self.kp, self.kd = float(kp), float(kd)
+
+    def reset(self, seed=None, mask=None):
+        pass
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        q, dq, q_ref, dq_ref = (obs[..., self.s[k]] for k in ("q", "dq", "q_ref", "dq_ref"))
+        return self.kp * (q_ref - q) + self.kd * (dq_ref - dq), None
+
+    def diagnostics(self):
+        return {}
+
+
+def make_pd(env, **params):
+    CALLS["single"].append(dict(params))
+    p = PDParams.from_mapping(params)
+    return PD(env, p.kp, p.kd)
+
+
+def make_pd_vector(venv, **params):
+    CALLS["vector"].append(dict(params))
+    p = PDParams.from_mapping(params)
+    return PD(venv, p.kp, p.kd)
+
+
+def make_pd_bounds(env, kp=250.0, kd=None):
+    CALLS["single"].append({"kp": kp, "kd": kd})
+    return PD(env, kp, kd)
+
+
+def make_pd_bounds_vector(venv, kp=250.0, kd=None):
+    CALLS["vector"].append({"kp": kp, "kd": kd})
+    return PD(venv, kp, kd)
+
+
+def make_fixed(env):
+    return PD(env, 300.0, 30.0)
+
+
+make_pd.vector_factory = make_pd_vector
+make_pd.search_space = PDParams
+make_pd_bounds.vector_factory = make_pd_bounds_vector
+make_pd_bounds.search_space = {"kp": (100.0, 1000.0, "log"), "kd": (5, 100, "int")}
+"""
+
+
+@pytest.fixture
+def user_pd(tmp_path):
+    from exo_gym.controllers.registry import load_file_module
+
+    path = tmp_path / "user_pd.py"
+    path.write_text(USER_PD, encoding="utf-8")
+    module = load_file_module(path)
+    return path, module
+
+
+def _tune_user(tmp_path, policy: str, trials: int, *extra: str) -> int:
+    from exo_gym.cli import main
+
+    return main(["tune", "--policy", policy, "--trials", str(trials), "--duration", "0.2",
+                 "--episodes-per-trial", "2", "--out", str(tmp_path / "run"), "--no-progress",
+                 *extra])
+
+
+def _study(tmp_path, name: str) -> optuna.Study:
+    return optuna.load_study(study_name=name, storage=f"sqlite:///{tmp_path / 'run' / 'tuning.db'}")
+
+
+def test_tune_a_user_controller_declared_with_a_params_dataclass(tmp_path, user_pd,
+                                                                  capsys) -> None:
+    from exo_gym.benchmark import PolicySpec, run_sweep
+
+    path, module = user_pd
+    policy = f"{path}:make_pd"
+    assert _tune_user(tmp_path, policy, 3) == 0
+    study = _study(tmp_path, "user_pd.make_pd-harmony-s0")
+    trials = sorted(study.trials, key=lambda t: t.number)
+    assert len(trials) == 3 and all(t.state.name == "COMPLETE" for t in trials)
+    # Trial 0 is the dataclass's defaults; every trial inside the declared box.
+    assert trials[0].user_attrs["default"] is True
+    assert trials[0].user_attrs["controller_params"] == {"kp": 300.0, "kd": 30.0}
+    for t in trials:
+        p = t.user_attrs["controller_params"]
+        assert set(p) == {"kp", "kd"} and 100.0 <= p["kp"] <= 1000.0 and 5.0 <= p["kd"] <= 100.0
+    # The factories get exactly the candidate's parameters (no params_path), and the two
+    # episodes of each trial (one seed) run together through the form over copies.
+    assert all(set(c) == {"kp", "kd"} for c in module.CALLS["single"] + module.CALLS["vector"])
+    assert module.CALLS["vector"] == [t.user_attrs["controller_params"] for t in trials]
+    # The printed spec is the best trial's parameters; run one by one (batch=1), its
+    # episodes give the study's objective for that trial again.
+    line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("best: "))
+    spec = PolicySpec.parse(line.split("--policy ", 1)[1].strip("'"))
+    best = min(trials, key=lambda t: (t.value, t.number))
+    assert spec.name == policy and spec.params == best.user_attrs["controller_params"]
+    from exo_gym.tuning.command import TuningProblem
+    from exo_gym.tuning.objective import candidate_from_attrs, objective_value
+
+    problem = TuningProblem(policy, tuple((s, int(k)) for s, k in
+                                          study.user_attrs["problem"]["episodes"]),
+                            {"duration": 0.2})
+    cand = candidate_from_attrs(best.user_attrs)
+    df = run_sweep([spec], [s for s, _ in problem.episodes], [problem.episodes[0][1]],
+                   tmp_path / "alone", env_kwargs={"duration": 0.2, **cand.env_overrides()},
+                   batch=1)
+    df["duration_s"] = 0.2
+    assert objective_value(df, len(problem.episodes)) == best.value
+
+
+def test_tune_a_user_controller_declared_with_a_plain_mapping(tmp_path, user_pd,
+                                                              capsys) -> None:
+    path, module = user_pd
+    policy = f"{path}:make_pd_bounds"
+    assert _tune_user(tmp_path, policy, 2, "--waist-bound", "0", "--sampler", "random") == 0
+    study = _study(tmp_path, "user_pd.make_pd_bounds-random-s0")
+    trials = sorted(study.trials, key=lambda t: t.number)
+    assert len(trials) == 2
+    # Start: the factory's keyword default (kp), else the box's centre (kd, an int: the
+    # rounded middle of [5, 100]); with --waist-bound 0 the waist is not searched.
+    assert trials[0].user_attrs["controller_params"] == {"kp": 250.0, "kd": 52}
+    for t in trials:
+        assert set(t.params) == {"kp", "kd"}
+        assert isinstance(t.params["kd"], int) and 5 <= t.params["kd"] <= 100
+        assert 100.0 <= t.params["kp"] <= 1000.0
+    assert module.CALLS["vector"][0] == {"kp": 250.0, "kd": 52}
+    assert "best: --policy" in capsys.readouterr().out
+
+
+def test_tune_refuses_policies_without_a_search_space_before_any_work(tmp_path, user_pd,
+                                                                       capsys) -> None:
+    path, _ = user_pd
+    cases = [(f"{path}:make_fixed", "declares no search space"),
+             ("sb3:baselines/agents/sac_pure", "trained agent"),
+             ("cct", "did you mean 'ctc'"),
+             (f"{path}:make_pd?kp=300", "without '?key=value'")]
+    for policy, message in cases:
+        assert _tune_user(tmp_path, policy, 2) == 2
+        err = capsys.readouterr().err.strip()
+        assert message in err and len(err.splitlines()) == 1
+    assert _tune_user(tmp_path, f"{path}:make_pd", 2, "--write-params") == 2
+    assert "--write-params" in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()  # refused before the study or a store exists
+
+
+def test_editing_a_user_controller_does_not_resume_its_study(tmp_path, user_pd,
+                                                             capsys) -> None:
+    path, _ = user_pd
+    assert _tune_user(tmp_path, f"{path}:make_pd", 2, "--episodes-per-trial", "1") == 0
+    path.write_text(USER_PD.replace("default=300.0", "default=310.0"), encoding="utf-8")
+    assert _tune_user(tmp_path, f"{path}:make_pd", 3, "--episodes-per-trial", "1") == 2
+    assert "another problem" in capsys.readouterr().err
+    assert len(_study(tmp_path, "user_pd.make_pd-harmony-s0").trials) == 2

@@ -1,14 +1,23 @@
-"""``exo-gym tune``: tune a controller and its waist profile on the tune suite.
+"""``exo-gym tune``: tune a policy's parameters and its waist profile on the tune suite.
 
-Each trial suggests controller parameters and waist-profile offsets
+Any policy with a declared search space can be tuned: the built-in controllers and a
+user's policy (a registered or entry-point name, ``path/to/file.py:factory`` or
+``module:factory``) whose factory or registration declares one, a ``ParamsBase``
+subclass or a mapping ``{name: (low, high, kind)}``
+(:func:`exo_gym.tuning.objective.declared_space`; ``docs/custom_controller.md``). A
+policy with a form over copies runs each trial's episodes together on one vector env,
+as the built-in controllers do (the sweep's batching).
+
+Each trial suggests the policy's parameters and waist-profile offsets
 (:func:`exo_gym.tuning.objective.suggest_candidate`), runs a fixed set of tune-suite
 episodes through the benchmark sweep (local processes or Ray) and scores them with the
-objective of :mod:`exo_gym.tuning.objective`. Parameters outside the search space keep
-the values of the shipped parameter file (e.g. aftc's calibrated FDI thresholds), the
-others start from the code defaults (or, with ``--start-from FILE``, from a parameter
-file's values and waist profile); the first trial of every study is exactly that
-starting point ("the defaults" of the study), so the study also holds its objective on
-the same episodes. The Optuna storage is the record:
+objective of :mod:`exo_gym.tuning.objective`. A built-in controller's parameters
+outside the search space keep the values of the shipped parameter file (e.g. aftc's
+calibrated FDI thresholds), the others start from the code defaults (or, with
+``--start-from FILE``, from a parameter file's values and waist profile; a user's bounds
+mapping starts from :func:`~exo_gym.tuning.objective.bounds_start`); the first trial of
+every study is exactly that starting point ("the defaults" of the study), so the study
+also holds its objective on the same episodes. The Optuna storage is the record:
 rerunning the same command resumes the study up to ``--trials`` finished trials.
 
 Module level imports only the standard library, so ``exo-gym --help`` stays fast.
@@ -17,9 +26,10 @@ Module level imports only the standard library, so ``exo-gym --help`` stays fast
 from __future__ import annotations
 
 import argparse
+import re
 import shlex
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -28,7 +38,8 @@ if TYPE_CHECKING:
 
     from exo_gym.tuning.objective import Candidate, ObjectiveWeights
 
-__all__ = ["TuningProblem", "add_arguments", "make_objective", "run", "select_episodes", "tune"]
+__all__ = ["TuningProblem", "add_arguments", "check_args", "make_objective", "policy_slug", "run",
+           "select_episodes", "tune"]
 
 DEFAULT_ATTR = "default"
 """User attribute marking the trial that evaluates the code defaults."""
@@ -76,7 +87,8 @@ class TuningProblem:
     Parameters
     ----------
     policy : str
-        Controller name.
+        A policy with a search space (a built-in controller or a user's policy, see the
+        module docstring).
     episodes : tuple of (str, int)
         ``(scenario, seed)`` pairs, the same for every trial.
     env_kwargs : dict
@@ -108,26 +120,45 @@ class TuningProblem:
 
     def start_trial_params(self) -> dict[str, Any]:
         """Optuna values of the starting point (:func:`default_trial_params`)."""
-        from exo_gym.tuning.objective import default_trial_params
+        from collections.abc import Mapping
+
+        from exo_gym.tuning.objective import declared_space, default_trial_params
 
         if self.start_from is None:
-            return default_trial_params(self.policy, self.grouping)
-        from exo_gym.controllers import controller_class, env_overrides, param_file_name
-        from exo_gym.controllers.params import resolve
+            return default_trial_params(self.policy, self.grouping,
+                                        waist_bound=self.waist_bound)
+        from exo_gym.controllers import env_overrides
+        from exo_gym.controllers.params import read_param_file
 
-        cls = controller_class(self.policy)
-        start = resolve(cls.Params, param_file_name(self.policy), {}, self.start_from)
+        space = declared_space(self.policy)
+        values, _ = read_param_file(self.start_from)
+        start: Any = (values if isinstance(space, Mapping)
+                      else space.from_mapping(values, source=str(self.start_from)))
         waist = env_overrides(self.policy, self.start_from).get("waist_profile")
         return default_trial_params(self.policy, self.grouping, start=start,
                                     waist_profile=waist, waist_bound=self.waist_bound)
 
+    def is_builtin(self) -> bool:
+        """Whether the policy is one of exo_gym's controllers (with parameter files)."""
+        from exo_gym.controllers import lookup
+
+        return bool(lookup(self.policy).builtin)
+
     def describe(self) -> dict[str, Any]:
-        """JSON-able identity of the problem (stored on the study, checked on resume)."""
+        """JSON-able identity of the problem (stored on the study, checked on resume).
+
+        For a user's policy it includes the digest of the policy's source files
+        (:meth:`~exo_gym.controllers.registry.PolicyEntry.source_digest`), so that a
+        study is not resumed on edited code.
+        """
         from dataclasses import asdict
 
+        from exo_gym.controllers import lookup
         from exo_gym.tuning.objective import ObjectiveWeights
 
-        return {"policy": self.policy, "episodes": [list(e) for e in self.episodes],
+        entry = lookup(self.policy)
+        code = {} if entry.builtin else {"policy_code": entry.source_digest()}
+        return {"policy": self.policy, **code, "episodes": [list(e) for e in self.episodes],
                 "env_kwargs": dict(self.env_kwargs), "grouping": self.grouping,
                 "waist_bound": self.waist_bound, "env_id": self.env_id,
                 "weights": asdict(self.weights or ObjectiveWeights()),
@@ -139,10 +170,12 @@ class TuningProblem:
         """Run a candidate's episodes through the benchmark sweep and score them.
 
         Episodes go to the result store ``store_dir`` (one per study), so a candidate
-        evaluated before (an interrupted trial, rerun on resume) reuses its episodes. The
-        controller is built from ``candidate.params`` over ``base_params`` over the code
-        defaults (``params_path=False``), so an earlier tuned file never leaks into the
-        search.
+        evaluated before (an interrupted trial, rerun on resume) reuses its episodes. A
+        built-in controller is built from ``candidate.params`` over ``base_params`` over
+        the code defaults (``params_path=False``), so an earlier tuned file never leaks
+        into the search; a user's policy from ``candidate.params`` (its factory's
+        keyword arguments). A policy with a form over copies runs the episodes of a
+        seed together on one vector env (``run_sweep``'s batching).
 
         Returns
         -------
@@ -157,8 +190,10 @@ class TuningProblem:
         from exo_gym.benchmark.sweep import plan
         from exo_gym.tuning.objective import objective_value
 
-        spec = PolicySpec(self.policy, {**self.base_params, **candidate.params,
-                                        "params_path": False})
+        params = {**self.base_params, **candidate.params}
+        if self.is_builtin():
+            params["params_path"] = False
+        spec = PolicySpec(self.policy, params)
         env_kwargs = {**self.env_kwargs, **candidate.env_overrides()}
         by_seed: dict[int, list[str]] = {}
         for scenario, seed in self.episodes:
@@ -316,7 +351,10 @@ def tune(problem: TuningProblem, n_trials: int, *, sampler: str = "harmony", see
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Register the ``exo-gym tune`` options on ``parser``."""
-    parser.add_argument("--policy", required=True, help="controller name (ctc, smc, pftc, aftc)")
+    parser.add_argument("--policy", required=True,
+                        help="a policy with a search space: ctc, smc, pftc, aftc (and their "
+                             "oracles), a registered or entry-point name, "
+                             "path/to/file.py:factory or module:factory")
     parser.add_argument("--suite", default="tune", help="suite name or path (default: tune)")
     parser.add_argument("--trials", type=int, required=True,
                         help="total trial budget of the study; rerunning resumes up to it")
@@ -342,9 +380,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="per-joint gains: one shared value, one per joint kind "
                              "(waist/hip/knee/ankle, default) or one per joint")
     parser.add_argument("--waist-bound", type=float, default=0.05,
-                        help="half-width (rad) of the waist-coefficient offsets (default 0.05)")
+                        help="half-width (rad) of the waist-coefficient offsets, 0 to 0.2 "
+                             "(default 0.05; 0: the waist profile is not tuned)")
     parser.add_argument("--write-params", action="store_true",
-                        help="write the best trial to PARAMS_DIR/POLICY.yaml")
+                        help="write the best trial to PARAMS_DIR/POLICY.yaml (built-in "
+                             "controllers; a user's policy gets its best parameters printed "
+                             "as a policy spec)")
     parser.add_argument("--params-dir", default=None,
                         help="directory of parameter files (default: the package's shipped "
                              "sets of the env's ground: envs/params, or envs/params/contact "
@@ -383,9 +424,23 @@ def command_line(args: argparse.Namespace) -> str:
     return shlex.join(parts)
 
 
+def policy_slug(policy: str) -> str:
+    """A file-name-safe form of a policy name, for default study names.
+
+    ``aftc`` stays ``aftc``; ``path/to/my_pd.py:make_pd`` becomes ``my_pd.make_pd``,
+    ``mypkg.pd:make_pd`` becomes ``mypkg.pd.make_pd``; any other character than letters,
+    digits, ``_``, ``-`` and ``.`` becomes ``_``.
+    """
+    target, sep, attr = policy.rpartition(":")
+    if sep and target.endswith(".py"):
+        target = Path(target).stem
+    text = f"{target}.{attr}" if sep else policy
+    return re.sub(r"[^A-Za-z0-9_.-]", "_", text)
+
+
 def study_name_of(args: argparse.Namespace) -> str:
-    """``--study-name`` or its default ``POLICY-SAMPLER-sSEED``."""
-    return args.study_name or f"{args.policy}-{args.sampler}-s{args.seed}"
+    """``--study-name`` or its default ``POLICY-SAMPLER-sSEED`` (:func:`policy_slug`)."""
+    return args.study_name or f"{policy_slug(args.policy)}-{args.sampler}-s{args.seed}"
 
 
 def untuned_file_params(policy: str, params_dir: str | Path | None = None) -> dict[str, Any]:
@@ -394,7 +449,7 @@ def untuned_file_params(policy: str, params_dir: str | Path | None = None) -> di
     Parameters
     ----------
     policy : str
-        Controller name; the file is ``<params_dir>/<policy>.yaml``.
+        Built-in controller name; the file is ``<params_dir>/<policy>.yaml``.
     params_dir : str, Path or None
         None: the shipped sets (:func:`exo_gym.controllers.params.params_dir`).
 
@@ -429,17 +484,40 @@ def ground_params_dir(env_id: str) -> Path:
     return shipped_dir() / GROUND_PARAM_DIRS[registered_ground(env_id)]
 
 
-def run(args: argparse.Namespace) -> int:
-    """Run ``exo-gym tune``; returns the exit code."""
-    from exo_gym.controllers import available
-    from exo_gym.tuning.report import trial_summary, write_tuned_params
+def check_args(args: argparse.Namespace) -> tuple[tuple[str, int], ...]:
+    """Validate the options before any work; returns the study's episodes.
 
-    if args.policy not in available():
-        raise ValueError(f"--policy must be one of {', '.join(available())}, got {args.policy!r}")
+    Raises
+    ------
+    ValueError
+        One line naming the option: a policy that cannot be tuned (a trained agent, no
+        declared search space, unknown), ``--write-params`` for a user's policy, and
+        out-of-range numbers.
+    """
+    from exo_gym.controllers import lookup
+    from exo_gym.tuning.objective import declared_space
+
+    declared_space(args.policy)
+    if args.write_params and not lookup(args.policy).builtin:
+        raise ValueError(f"--write-params writes a built-in controller's parameter file; "
+                         f"{args.policy!r} has none (its best parameters are printed as a "
+                         "policy spec)")
+    if isinstance(args.trials, bool) or args.trials < 1:
+        raise ValueError(f"--trials must be >= 1, got {args.trials!r}")
     if not args.duration > 0:
         raise ValueError(f"--duration must be > 0 s, got {args.duration!r}")
     if args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers!r}")
+    if not 0 <= args.waist_bound <= 0.2:
+        raise ValueError(f"--waist-bound must be in [0, 0.2] rad, got {args.waist_bound!r}")
+    return select_episodes(args.suite, args.episodes_per_trial, args.scenario)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``exo-gym tune``; returns the exit code."""
+    from exo_gym.tuning.report import best_policy_spec, trial_summary, write_tuned_params
+
+    episodes = check_args(args)
     env_id = getattr(args, "env_id", "ExoFault-v0")
     params_dir = args.params_dir if args.params_dir is not None else ground_params_dir(env_id)
     out = Path(args.out)
@@ -447,11 +525,10 @@ def run(args: argparse.Namespace) -> int:
     storage = args.storage or f"sqlite:///{out / 'tuning.db'}"
     name = study_name_of(args)
     problem = TuningProblem(
-        args.policy, select_episodes(args.suite, args.episodes_per_trial, args.scenario),
-        {"duration": float(args.duration)}, args.grouping, float(args.waist_bound),
-        base_params=untuned_file_params(args.policy, params_dir),
-        env_id=env_id,
-        start_from=getattr(args, "start_from", None))
+        args.policy, episodes, {"duration": float(args.duration)}, args.grouping,
+        float(args.waist_bound), env_id=env_id, start_from=getattr(args, "start_from", None))
+    if problem.is_builtin():
+        problem = replace(problem, base_params=untuned_file_params(args.policy, params_dir))
     study = tune(problem, args.trials, sampler=args.sampler, seed=args.seed, storage=storage,
                  study_name=name, store_dir=out / "episodes" / name, workers=args.workers,
                  executor=args.executor, address=args.address, progress=not args.no_progress)
@@ -459,6 +536,11 @@ def run(args: argparse.Namespace) -> int:
     summary = trial_summary(study)
     print(f"{name}: {summary['trials']} trials, best {summary['objective']:.4f} "
           f"(trial {summary['best_trial']}), defaults {summary['default_objective']}")
+    if not problem.is_builtin():
+        print(f"best: --policy {shlex.quote(best_policy_spec(study))}")
+        if args.waist_bound > 0:
+            print(f"(tuned with the env's waist_profile {summary['candidate'].waist_profile}; "
+                  "--waist-bound 0 tunes the policy's parameters alone)")
     if args.write_params:
         path = write_tuned_params(study, command_line(args), params_dir, storage=storage,
                                   suite=args.suite)

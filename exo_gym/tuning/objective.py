@@ -41,7 +41,13 @@ better). Why these numbers (:class:`ObjectiveWeights`):
 
 Search space
 ------------
-Built from each controller's ``Params.search_space()`` (:mod:`exo_gym.controllers.params`):
+Every policy with a declared search space can be tuned (:func:`declared_space`): the
+built-in controllers, and a user's policy whose factory or registration declares one
+(``params=`` of :func:`exo_gym.controllers.register`, or a ``search_space`` attribute of
+the factory). A plain mapping ``{name: (low, high, kind)}`` gives one Optuna dimension
+per name (:func:`~exo_gym.tuning.spaces.suggest_from_bounds`) and starts from
+:func:`bounds_start`. A ``ParamsBase`` subclass, like the built-in controllers', is
+built from its ``search_space()`` (:mod:`exo_gym.controllers.params`):
 
 * per-joint parameters are tuned per joint kind by default (``grouping="kind"``: one
   value each for waist, hip, knee and ankle, both legs alike, since the gait is
@@ -50,10 +56,10 @@ Built from each controller's ``Params.search_space()`` (:mod:`exo_gym.controller
 * coupled ``("p", "q")`` keys use :func:`~exo_gym.tuning.spaces.suggest_odd_ratio`
   (p, q odd, 1 < p/q < 2); ``lam`` uses :func:`~exo_gym.tuning.spaces.suggest_above`
   with the floor ``p/q``, so ``lam > p/q`` holds by construction;
-* every controller also tunes the same waist-trajectory dimensions: offsets
+* every policy also tunes the same waist-trajectory dimensions: offsets
   ``waist.c<i>`` in ``[-waist_bound, waist_bound]`` rad added to the default Fourier
   coefficients of :class:`exo_gym.gait.WaistProfile` (passed to the env as
-  ``waist_profile``).
+  ``waist_profile``); ``waist_bound = 0`` leaves the default profile untuned.
 """
 
 from __future__ import annotations
@@ -67,13 +73,21 @@ import numpy as np
 import optuna
 
 from exo_gym.joints import JOINT_NAMES, KIND
-from exo_gym.tuning.spaces import odd_ratio_pairs, suggest_above, suggest_odd_ratio
+from exo_gym.tuning.spaces import (
+    odd_ratio_pairs,
+    suggest_above,
+    suggest_from_bounds,
+    suggest_odd_ratio,
+    validate_bounds,
+)
 
 __all__ = [
     "GROUPINGS",
     "Candidate",
     "ObjectiveWeights",
+    "bounds_start",
     "candidate_from_attrs",
+    "declared_space",
     "default_trial_params",
     "episode_objective",
     "joint_groups",
@@ -270,11 +284,98 @@ class Candidate:
         return {"waist_profile": list(self.waist_profile)}
 
 
-def _space(policy: str) -> tuple[type[Any], dict[Any, Any]]:
-    from exo_gym.controllers import controller_class
+def declared_space(policy: str) -> Any:
+    """The search space a policy declares for tuning.
 
-    params_cls = controller_class(policy).Params
-    return params_cls, params_cls.search_space()
+    Parameters
+    ----------
+    policy : str
+        A policy name (:func:`exo_gym.controllers.lookup`: a built-in controller, a
+        registered or entry-point name, ``path/to/file.py:factory``, ``module:factory``).
+
+    Returns
+    -------
+    ParamsBase subclass or mapping
+        The policy's ``params`` (:class:`~exo_gym.controllers.registry.PolicyEntry`): a
+        parameter dataclass, or a mapping ``{name: (low, high, kind)}`` (validated).
+
+    Raises
+    ------
+    ValueError
+        For a trained agent (``sb3:...``), a policy that declares no search space, an
+        invalid space or an unknown policy; one line saying why.
+    """
+    from exo_gym.controllers import lookup
+    from exo_gym.controllers.params import ParamsBase
+
+    if policy.startswith("sb3:"):
+        raise ValueError(f"policy {policy!r} is a trained agent: it has no parameters to "
+                         "tune (tune the controllers; train agents with baselines/train.py)")
+    if "?" in policy:
+        raise ValueError(f"policy {policy!r}: tune takes a policy name without '?key=value' "
+                         "parameters (the search sets them)")
+    space = lookup(policy).params
+    if space is None:
+        raise ValueError(f"policy {policy!r} declares no search space: give its factory a "
+                         "'search_space' attribute or register it with params=..., a "
+                         "ParamsBase subclass or a mapping {name: (low, high, kind)} "
+                         "(docs/custom_controller.md)")
+    if isinstance(space, Mapping):
+        bounds = {str(k): tuple(v) for k, v in space.items()}
+        validate_bounds(bounds)  # type: ignore[arg-type]
+        clash = [k for k in bounds if k.startswith(WAIST_PREFIX) or k == "params_path"]
+        if clash:
+            raise ValueError(f"policy {policy!r}: search-space names {clash} are reserved "
+                             f"(the waist offsets {WAIST_PREFIX}<i>, params_path)")
+        return bounds
+    if not (isinstance(space, type) and issubclass(space, ParamsBase)):
+        raise ValueError(f"policy {policy!r}: its search space must be a ParamsBase subclass "
+                         f"or a mapping {{name: (low, high, kind)}}, got {type(space).__name__}")
+    return space
+
+
+def bounds_start(policy: str, bounds: Mapping[str, tuple[float, float, str]],
+                 start: Mapping[str, Any] | None = None) -> dict[str, float | int]:
+    """The starting point of a bounds-mapping search space.
+
+    Each dimension starts from ``start`` when it has the name, else from the factory's
+    keyword default (``def make(env, kp=400.0)``), else from the centre of the box (the
+    geometric mean for ``"log"``, the rounded middle for ``"int"``); values outside the
+    box are clipped into it.
+
+    Parameters
+    ----------
+    policy : str
+        The policy whose factory's keyword defaults are read.
+    bounds : mapping of str to (low, high, kind)
+        Its validated search space.
+    start : mapping, optional
+        Values to start from (e.g. a parameter file's).
+
+    Returns
+    -------
+    dict of str to float or int
+    """
+    import inspect
+
+    from exo_gym.controllers import lookup
+
+    defaults: dict[str, Any] = {}
+    try:
+        sig = inspect.signature(lookup(policy).factory)
+    except (TypeError, ValueError):
+        sig = None
+    if sig is not None:
+        defaults = {n: p.default for n, p in sig.parameters.items()
+                    if p.default is not inspect.Parameter.empty}
+    out: dict[str, float | int] = {}
+    for name, (low, high, kind) in bounds.items():
+        value = (start or {}).get(name, defaults.get(name))
+        if isinstance(value, bool) or not isinstance(value, int | float | np.number):
+            value = math.sqrt(low * high) if kind == "log" else 0.5 * (low + high)
+        value = float(np.clip(float(value), low, high))
+        out[name] = round(value) if kind == "int" else value
+    return out
 
 
 def _ratio_choices(dim: Any) -> list[tuple[int, int]]:
@@ -305,32 +406,10 @@ def _above_offsets(dim: Any, ratios: Sequence[float]) -> tuple[float, float]:
     return low, high
 
 
-def suggest_candidate(trial: optuna.Trial, policy: str, grouping: str = "kind",
-                      waist_bound: float = 0.05) -> Candidate:
-    """Suggest controller parameters and waist profile on an Optuna trial.
-
-    Parameters
-    ----------
-    trial : optuna.Trial
-    policy : str
-        Controller name (``exo_gym.controllers.available()``).
-    grouping : {"shared", "kind", "joint"}
-        How per-joint parameters share values (:func:`joint_groups`).
-    waist_bound : float
-        Half-width (rad) of the offsets around the default waist coefficients, in (0, 0.2].
-
-    Returns
-    -------
-    Candidate
-        Also stored on the trial as user attributes ``controller_params`` and
-        ``waist_profile``.
-    """
-    from exo_gym.gait import WaistProfile
-
-    if not (isinstance(waist_bound, int | float) and 0 < waist_bound <= 0.2):
-        raise ValueError(f"waist_bound must be in (0, 0.2] rad, got {waist_bound!r}")
-    groups = joint_groups(grouping)
-    params_cls, space = _space(policy)
+def _suggest_dataclass(trial: optuna.Trial, params_cls: type[Any],
+                       groups: Mapping[str, tuple[str, ...]]) -> dict[str, Any]:
+    """Values of a ParamsBase search space suggested on ``trial`` (validated)."""
+    space = params_cls.search_space()
     values: dict[str, Any] = {}
     ratio = None
     for key, dim in space.items():
@@ -356,48 +435,62 @@ def suggest_candidate(trial: optuna.Trial, policy: str, grouping: str = "kind",
         else:
             values[key] = trial.suggest_float(key, dim.low, dim.high, log=dim.log)
     params_cls.from_mapping(values, source="search space")  # validates the constraints
+    return values
+
+
+def _check_waist_bound(waist_bound: Any) -> None:
+    if isinstance(waist_bound, bool) or not (isinstance(waist_bound, int | float)
+                                             and 0 <= waist_bound <= 0.2):
+        raise ValueError(f"waist_bound must be in [0, 0.2] rad (0: the waist profile is not "
+                         f"tuned), got {waist_bound!r}")
+
+
+def suggest_candidate(trial: optuna.Trial, policy: str, grouping: str = "kind",
+                      waist_bound: float = 0.05) -> Candidate:
+    """Suggest controller parameters and waist profile on an Optuna trial.
+
+    Parameters
+    ----------
+    trial : optuna.Trial
+    policy : str
+        A policy with a search space (:func:`declared_space`): a built-in controller or
+        a user's policy.
+    grouping : {"shared", "kind", "joint"}
+        How per-joint parameters share values (:func:`joint_groups`).
+    waist_bound : float
+        Half-width (rad) of the offsets around the default waist coefficients, in
+        [0, 0.2]; 0: the default waist profile, not tuned.
+
+    Returns
+    -------
+    Candidate
+        Also stored on the trial as user attributes ``controller_params`` and
+        ``waist_profile``.
+    """
+    from exo_gym.gait import WaistProfile
+
+    _check_waist_bound(waist_bound)
+    groups = joint_groups(grouping)
+    space = declared_space(policy)
+    if isinstance(space, Mapping):
+        values: dict[str, Any] = dict(suggest_from_bounds(trial, space))
+    else:
+        values = _suggest_dataclass(trial, space, groups)
     base = WaistProfile.default().to_list()
-    waist = tuple(c + trial.suggest_float(n, -waist_bound, waist_bound)
-                  for c, n in zip(base, waist_names(len(base)), strict=True))
+    if waist_bound > 0:
+        waist = tuple(c + trial.suggest_float(n, -waist_bound, waist_bound)
+                      for c, n in zip(base, waist_names(len(base)), strict=True))
+    else:
+        waist = tuple(base)
     WaistProfile(waist)  # validates the profile
     trial.set_user_attr("controller_params", values)
     trial.set_user_attr("waist_profile", list(waist))
     return Candidate(values, waist)
 
 
-def default_trial_params(policy: str, grouping: str = "kind", start: Any = None,
-                         waist_profile: Sequence[float] | None = None,
-                         waist_bound: float = 0.05) -> dict[str, Any]:
-    """Optuna parameter values that reproduce a starting point: by default the code defaults.
-
-    For :meth:`optuna.Study.enqueue_trial` (and CMA-ES's ``x0``). Per-joint values that
-    differ within a group take the group's first joint's value; values outside the
-    search box are clipped into it.
-
-    Parameters
-    ----------
-    policy : str
-        Controller name.
-    grouping : {"shared", "kind", "joint"}
-        As :func:`suggest_candidate`.
-    start : ParamsBase, optional
-        The controller parameters to start from (e.g. a parameter file's); None: the
-        code defaults.
-    waist_profile : sequence of float, optional
-        Waist coefficients (rad) to start from; None: the default profile (offsets 0).
-    waist_bound : float
-        Half-width (rad) of the waist offsets; the start's offsets are clipped into it.
-
-    Returns
-    -------
-    dict of str to float or str
-    """
-    from exo_gym.gait import WaistProfile
-
-    params_cls, space = _space(policy)
-    default = params_cls() if start is None else start
-    if not isinstance(default, params_cls):
-        raise TypeError(f"start must be a {params_cls.__name__}, got {type(default).__name__}")
+def _dataclass_start(params_cls: type[Any], default: Any, grouping: str) -> dict[str, Any]:
+    """Optuna values of a ParamsBase point (clipped into the box)."""
+    space = params_cls.search_space()
     out: dict[str, Any] = {}
     ratio = None
     for key, dim in space.items():
@@ -420,13 +513,60 @@ def default_trial_params(policy: str, grouping: str = "kind", start: Any = None,
                 out[f"{key}.{label}"] = float(np.clip(v, dim.low, dim.high))
         else:
             out[key] = float(np.clip(float(getattr(default, key)), dim.low, dim.high))
+    return out
+
+
+def default_trial_params(policy: str, grouping: str = "kind", start: Any = None,
+                         waist_profile: Sequence[float] | None = None,
+                         waist_bound: float = 0.05) -> dict[str, Any]:
+    """Optuna parameter values that reproduce a starting point: by default the code defaults.
+
+    For :meth:`optuna.Study.enqueue_trial` (and CMA-ES's ``x0``). Per-joint values that
+    differ within a group take the group's first joint's value; values outside the
+    search box are clipped into it. A policy whose search space is a bounds mapping
+    starts from :func:`bounds_start`.
+
+    Parameters
+    ----------
+    policy : str
+        A policy with a search space (:func:`declared_space`).
+    grouping : {"shared", "kind", "joint"}
+        As :func:`suggest_candidate`.
+    start : ParamsBase or mapping, optional
+        The parameters to start from (e.g. a parameter file's): an instance of the
+        policy's ParamsBase subclass, or for a bounds mapping a mapping of values; None:
+        the code defaults.
+    waist_profile : sequence of float, optional
+        Waist coefficients (rad) to start from; None: the default profile (offsets 0).
+    waist_bound : float
+        Half-width (rad) of the waist offsets, in [0, 0.2]; the start's offsets are
+        clipped into it; 0: no waist dimensions.
+
+    Returns
+    -------
+    dict of str to float or str
+    """
+    from exo_gym.gait import WaistProfile
+
+    _check_waist_bound(waist_bound)
+    space = declared_space(policy)
+    if isinstance(space, Mapping):
+        if start is not None and not isinstance(start, Mapping):
+            raise TypeError(f"start must be a mapping of values, got {type(start).__name__}")
+        out: dict[str, Any] = dict(bounds_start(policy, space, start))
+    else:
+        default = space() if start is None else start
+        if not isinstance(default, space):
+            raise TypeError(f"start must be a {space.__name__}, got {type(default).__name__}")
+        out = _dataclass_start(space, default, grouping)
     base = WaistProfile.default().to_list()
     start_waist = list(waist_profile) if waist_profile is not None else base
     if len(start_waist) != len(base):
         raise ValueError(f"waist_profile must have {len(base)} coefficients, "
                          f"got {len(start_waist)}")
-    for name, c, c0 in zip(waist_names(len(base)), start_waist, base, strict=True):
-        out[name] = float(np.clip(float(c) - c0, -waist_bound, waist_bound))
+    if waist_bound > 0:
+        for name, c, c0 in zip(waist_names(len(base)), start_waist, base, strict=True):
+            out[name] = float(np.clip(float(c) - c0, -waist_bound, waist_bound))
     return out
 
 

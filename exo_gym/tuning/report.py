@@ -33,6 +33,7 @@ from optuna.trial import FrozenTrial, TrialState
 from exo_gym.tuning.objective import Candidate, candidate_from_attrs
 
 __all__ = [
+    "best_policy_spec",
     "best_so_far",
     "default_trial",
     "plot_convergence",
@@ -91,6 +92,38 @@ def trial_summary(study: optuna.Study) -> dict[str, Any]:
     }
 
 
+def _uniform(value: Any) -> Any:
+    """A per-joint list whose values are all equal as the scalar the Params accept."""
+    if isinstance(value, list) and value and all(x == value[0] for x in value):
+        return value[0]
+    return value
+
+
+def best_policy_spec(study: optuna.Study) -> str:
+    """The best trial's parameters as a policy spec, ``name?key=value&key=value``.
+
+    What ``exo-gym bench --policy`` and :meth:`exo_gym.benchmark.PolicySpec.parse` take
+    (values as JSON, floats in full precision, so the spec gives the trial's exact
+    parameters). The study's waist profile is an env setting and not part of it.
+
+    Parameters
+    ----------
+    study : optuna.Study
+        A study made by :func:`exo_gym.tuning.command.tune`.
+
+    Returns
+    -------
+    str
+    """
+    import json
+
+    summary = trial_summary(study)
+    policy = study.user_attrs["problem"]["policy"]
+    cand: Candidate = summary["candidate"]
+    query = "&".join(f"{k}={json.dumps(_uniform(v))}" for k, v in cand.params.items())
+    return f"{policy}?{query}" if query else str(policy)
+
+
 def write_tuned_params(study: optuna.Study, command: str, params_dir: str | Path | None = None,
                        *, storage: str = "", suite: str = "tune") -> Path:
     """Write the best trial of a study as ``<params_dir>/<policy>.yaml``.
@@ -111,11 +144,15 @@ def write_tuned_params(study: optuna.Study, command: str, params_dir: str | Path
     Path
     """
     from exo_gym.benchmark.spec import code_version
+    from exo_gym.controllers import available
     from exo_gym.controllers.params import params_dir as shipped_dir
     from exo_gym.controllers.params import write_param_file
 
-    summary = trial_summary(study)
     problem = study.user_attrs["problem"]
+    if problem["policy"] not in available():
+        raise ValueError(f"write_tuned_params writes a built-in controller's parameter file; "
+                         f"{problem['policy']!r} has none (see best_policy_spec)")
+    summary = trial_summary(study)
     cand: Candidate = summary["candidate"]
     provenance = {
         "env": cand.env_overrides(),
@@ -143,8 +180,7 @@ def write_tuned_params(study: optuna.Study, command: str, params_dir: str | Path
         },
     }
     # A per-joint value shared by all joints is written as the scalar the Params accept.
-    values = {k: v[0] if isinstance(v, list) and v and all(x == v[0] for x in v) else v
-              for k, v in cand.params.items()}
+    values = {k: _uniform(v) for k, v in cand.params.items()}
     # Merge: the file's untuned values (the study's base_params) and their provenance stay.
     target = Path(params_dir) if params_dir is not None else shipped_dir()
     return write_param_file(target / f"{problem['policy']}.yaml", values, provenance,
