@@ -36,6 +36,11 @@ def results(n_seeds: int = 6) -> pd.DataFrame:
                 row = {m: (q if DIRECTION[m] == "lower" else -q) + 0.01 * rng.standard_normal()
                        for m in METRIC_NAMES}
                 row["fdi_delay_s"] = float("nan")
+                # The 0/1 flags as episodes have them: 'bad' fell, nobody failed, and (no
+                # estimator) no detection metric.
+                flag = float(label == "bad")
+                row.update(fell=flag, fdi_missed=float("nan"), diverged=0.0, policy_error=0.0,
+                           time_to_fall_s=3.0 if flag else float("nan"))
                 row.update(label=label, policy=label, scenario=scenario, seed=seed,
                            oracle=label == "oracle")
                 rows.append(row)
@@ -65,7 +70,9 @@ def test_ranks_follow_metric_direction_and_exclude_oracles() -> None:
     assert set(s["scenario"]) == {"a", "b", OVERALL}
     ranked = s[~s["oracle"] & s["rank"].notna()]
     assert (ranked[ranked["policy"] == "good"]["rank"] == 1).all()
-    assert (ranked[ranked["policy"] == "bad"]["rank"] == 2).all()
+    tied = ranked["metric"].isin(["diverged", "policy_error"])  # nobody failed: a tie
+    assert (ranked[(ranked["policy"] == "bad") & ~tied]["rank"] == 2).all()
+    assert (ranked[tied]["rank"] == 1).all()
     assert s[s["oracle"]]["rank"].isna().all()
     # NaN metrics (no estimator) are not ranked.
     assert s[s["metric"] == "fdi_delay_s"]["rank"].isna().all()

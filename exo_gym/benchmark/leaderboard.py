@@ -8,9 +8,24 @@ seed and the (policy, scenario, metric) names, so numbers do not depend on row o
 scenario (stratified), so every scenario keeps its weight.
 
 Ranks: 1 = best, by mean, in the direction of :data:`~exo_gym.benchmark.metrics.DIRECTION`
-(ties share the lower rank; a NaN mean gets no rank). Oracles -- policies that read
-ground truth (``uses_ground_truth``) -- are marked with a dagger and excluded from the
-ranking: they bound what perfect fault knowledge buys, they are not competitors.
+(ties share the lower rank; a NaN mean gets no rank), with three rules first:
+
+* Failure is failure: a policy's share of failed episodes (``diverged`` or
+  ``policy_error``) decides first, in every metric; a policy with fewer failures ranks
+  above one with more whatever its numbers (a diverged episode's few steps have a small
+  error).
+* ``time_to_fall_s``: the share of episodes that fell decides next (never falling ranks
+  best, and is shown as ``never fell``), then the mean time of the falls (later is better).
+* ``fdi_delay_s``: the share of missed detections decides next (a policy that never
+  detects ranks after every one that does), then the mean delay; in ``fdi_missed`` and
+  ``fdi_delay_s`` a policy that missed a detection never ranks first.
+
+Mean rank: over the :data:`HEADLINE` metrics that every ranked policy has a rank in
+(:func:`rank_metrics`; e.g. ``fdi_delay_s`` is left out when one policy has no estimator:
+it is shown, not averaged), so every policy's mean covers the same metrics.
+Oracles -- policies that read ground truth (``uses_ground_truth``) -- are marked with a
+dagger and excluded from the ranking: they bound what perfect fault knowledge buys, they
+are not competitors.
 
 Time walked: per episode the time of the fall, or the episode's length when it did not
 fall; the table gives, per policy and scenario, its mean over seeds and how many seeds
@@ -139,16 +154,84 @@ def summarize(results: Any, n_resamples: int = 2000, seed: int = 0) -> Any:
     df["oracle"] = df["policy"].map(oracle).astype(bool)
     df["direction"] = df["metric"].map(DIRECTION)
     df["rank"] = np.nan
+    shares = _shares(results)
     ranked = ~df["oracle"]
     for group, g in df[ranked].groupby(["scenario", "metric"]):
-        ascending = DIRECTION[str(group[1])] == "lower"
-        df.loc[g.index, "rank"] = g["mean"].rank(method="min", ascending=ascending)
+        scenario, metric = str(group[0]), str(group[1])  # type: ignore[index]
+        own = [shares.get((scenario, str(p)), _NO_SHARES) for p in g["policy"]]
+        df.loc[g.index, "rank"] = _ranks(g, metric, own)
     return df[cols]
 
 
+FAILURE_FLAGS: tuple[str, ...] = ("diverged", "policy_error")
+"""Metrics whose value 1 marks an episode that failed (did not run to its end)."""
+_NO_SHARES = (0.0, float("nan"), float("nan"))
+
+
+def _shares(results: Any) -> dict[tuple[str, str], tuple[float, float, float]]:
+    """(scenario or overall, label) -> shares of failed, fallen and missed-detection
+    episodes (NaN where no episode has the value)."""
+    if not len(results):
+        return {}
+    df = results[["label", "scenario"]].copy()
+    failed = np.zeros(len(results), dtype=bool)
+    for flag in FAILURE_FLAGS:
+        if flag in results.columns:
+            failed |= results[flag].to_numpy(dtype=float) > 0.5
+    df["failed"] = failed.astype(float)
+    for m in ("fell", "fdi_missed"):
+        df[m] = results[m].to_numpy(dtype=float) if m in results.columns else np.nan
+    def share(g: Any) -> tuple[float, float, float]:
+        return float(g["failed"].mean()), float(g["fell"].mean()), float(g["fdi_missed"].mean())
+
+    out = {(str(sc), str(label)): share(g) for (sc, label), g in df.groupby(["scenario", "label"])}
+    out.update({(OVERALL, str(label)): share(g) for label, g in df.groupby("label")})
+    return out
+
+
+def _ranks(g: Any, metric: str, shares: list[tuple[float, float, float]]) -> np.ndarray:
+    """Ranks of one (scenario, metric) group of ranked policies (see the module notes)."""
+    sign = 1.0 if DIRECTION[metric] == "lower" else -1.0
+    keys: list[tuple[float, float, float] | None] = []
+    for mean, (failed, fell, missed) in zip(g["mean"].to_numpy(float), shares, strict=True):
+        value = sign * mean
+        second = 0.0
+        if metric == "time_to_fall_s":
+            second, value = fell, (0.0 if np.isnan(mean) else value)
+            if np.isnan(fell):
+                keys.append(None)
+                continue
+        elif metric == "fdi_delay_s" and np.isfinite(missed):
+            second, value = missed, (np.inf if np.isnan(mean) else value)
+        keys.append(None if np.isnan(value) else (failed, second, value))
+    ranks = np.full(len(keys), np.nan)
+    valid = [k for k in keys if k is not None]
+    for i, k in enumerate(keys):
+        if k is None:
+            continue
+        ranks[i] = 1 + sum(other < k for other in valid)
+        missed = shares[i][2]
+        if metric in ("fdi_missed", "fdi_delay_s") and missed > 0 and ranks[i] == 1:
+            ranks[i] = 2  # a missed detection never ranks first
+    return ranks
+
+
+def rank_metrics(summary: Any, metrics: Sequence[str] = HEADLINE,
+                 scenario: str = OVERALL) -> list[str]:
+    """The metrics of ``metrics`` in which every ranked policy has a rank (in ``scenario``):
+    the one set the mean rank averages for every policy."""
+    sel = summary[(summary["scenario"] == scenario) & ~summary["oracle"].astype(bool)]
+    policies = set(sel["policy"])
+    if not policies:
+        return []
+    has = sel.dropna(subset=["rank"]).groupby("metric")["policy"].agg(set).to_dict()
+    return [m for m in metrics if has.get(m, set()) >= policies]
+
+
 def mean_rank(summary: Any, metrics: Sequence[str] = HEADLINE, scenario: str = OVERALL) -> Any:
-    """Mean of a policy's ranks over ``metrics`` (ranked policies only), ascending."""
-    sel = summary[(summary["scenario"] == scenario) & summary["metric"].isin(list(metrics))]
+    """Mean of each ranked policy's ranks over :func:`rank_metrics`, ascending."""
+    common = rank_metrics(summary, metrics, scenario)
+    sel = summary[(summary["scenario"] == scenario) & summary["metric"].isin(common)]
     return sel.dropna(subset=["rank"]).groupby("policy")["rank"].mean().sort_values()
 
 
@@ -163,11 +246,36 @@ def _fmt(x: float) -> str:
     return f"{x:.2e}"
 
 
-def _cell(row: Mapping[str, Any]) -> str:
-    if not np.isfinite(row["mean"]):
-        return "--"
+def _cell(row: Mapping[str, Any], never_fell: bool = False) -> str:
     rank = "" if not np.isfinite(row["rank"]) else f" ({int(row['rank'])})"
+    if not np.isfinite(row["mean"]):
+        return f"never fell{rank}" if never_fell else "--"
     return f"{_fmt(row['mean'])} [{_fmt(row['ci_low'])}, {_fmt(row['ci_high'])}]{rank}"
+
+
+def _cell_of(sel: Any, metric: str, policy: str) -> str:
+    """The cell of ``metric`` and ``policy`` in a summary indexed by (metric, policy)."""
+    if (metric, policy) not in sel.index:
+        return "--"
+    never = False
+    if metric == "time_to_fall_s" and ("fell", policy) in sel.index:
+        fell = sel.loc[("fell", policy)]
+        never = bool(fell["n"] > 0 and fell["mean"] == 0.0)
+    return _cell(sel.loc[(metric, policy)], never)
+
+
+def _failed(sel: Any, policy: str) -> str:
+    """``k/n`` failed episodes of a policy (diverged or policy error), ``--`` if unknown."""
+    counts = []
+    for flag in FAILURE_FLAGS:
+        if (flag, policy) not in sel.index or not sel.loc[(flag, policy)]["n"]:
+            return "--"
+        row = sel.loc[(flag, policy)]
+        counts.append((round(float(row["mean"]) * int(row["n"])), int(row["n"])))
+    (div, n), (err, _) = counts
+    if div + err == 0:
+        return f"0/{n}"
+    return f"{div + err}/{n} ({div} diverged, {err} policy errors)"
 
 
 def _name(policy: str, oracle: bool) -> str:
@@ -181,7 +289,7 @@ def _table(summary: Any, scenario: str, metrics: Sequence[str], order: list[str]
     lines = ["| metric | best | " + " | ".join(heads) + " |",
              "|---|---|" + "---|" * len(order)]
     for m in metrics:
-        cells = [_cell(sel.loc[(m, p)]) if (m, p) in sel.index else "--" for p in order]
+        cells = [_cell_of(sel, m, p) for p in order]
         lines.append(f"| `{m}` | {DIRECTION[m]} | " + " | ".join(cells) + " |")
     return lines
 
@@ -195,13 +303,14 @@ def _order(summary: Any) -> tuple[list[str], Any, Any]:
 
 
 def _overall(summary: Any, policies: list[str], ranks: Any, oracle: Any) -> list[str]:
-    lines = ["| policy | mean rank | " + " | ".join(f"`{m}`" for m in HEADLINE) + " |",
-             "|---|---|" + "---|" * len(HEADLINE)]
+    lines = ["| policy | mean rank | failed | " + " | ".join(f"`{m}`" for m in HEADLINE)
+             + " |", "|---|---|---|" + "---|" * len(HEADLINE)]
     sel = summary[summary["scenario"] == OVERALL].set_index(["metric", "policy"])
     for p in policies:
         r = ranks.get(p, np.nan)
-        cells = [_cell(sel.loc[(m, p)]) if (m, p) in sel.index else "--" for m in HEADLINE]
-        lines.append(f"| {_name(p, bool(oracle[p]))} | {_fmt(r)} | " + " | ".join(cells) + " |")
+        cells = [_cell_of(sel, m, p) for m in HEADLINE]
+        lines.append(f"| {_name(p, bool(oracle[p]))} | {_fmt(r)} | {_failed(sel, p)} | "
+                     + " | ".join(cells) + " |")
     return lines
 
 
@@ -217,7 +326,8 @@ def time_walked(results: Any) -> Any:
     Returns
     -------
     pandas.DataFrame
-        ``label``, ``scenario``, ``seed``, ``walked_s`` (s), ``fell`` (bool) and
+        ``label``, ``scenario``, ``seed``, ``walked_s`` (s), ``fell`` (bool; a failed
+        episode fell at its failure), ``failed`` (bool: diverged or policy error) and
         ``length_s`` (s, the longest episode of the scenario that did not fall: what
         walking through means; NaN if every episode fell).
     """
@@ -225,6 +335,11 @@ def time_walked(results: Any) -> Any:
     end = results["n_steps"].to_numpy(float) * results["dt"].to_numpy(float)
     fall = results["time_to_fall_s"].to_numpy(float)
     df["fell"] = np.isfinite(fall)
+    failed = np.zeros(len(results), dtype=bool)
+    for flag in FAILURE_FLAGS:
+        if flag in results.columns:
+            failed |= results[flag].to_numpy(dtype=float) > 0.5
+    df["failed"] = failed
     df["walked_s"] = np.where(df["fell"], fall, end)
     through = df.assign(end=np.where(df["fell"], np.nan, end))
     df["length_s"] = through.groupby("scenario")["end"].transform("max")
@@ -238,12 +353,13 @@ def _walked(results: Any, policies: list[str], oracle: Any) -> list[str]:
              "|---|" + "---|" * len(scenarios)]
     cell: dict[tuple[str, str], str] = {}
     for (label, scenario), g in w.groupby(["label", "scenario"]):
-        fell, n = int(g["fell"].sum()), len(g)
+        fell, n, failed = int(g["fell"].sum()), len(g), int(g["failed"].sum())
         mean = float(g["walked_s"].mean())
         lo, hi = float(g["walked_s"].min()), float(g["walked_s"].max())
         spread = "" if hi - lo < 0.05 else f", {lo:.3g}-{hi:.3g}"
+        failures = f", {failed} failed" if failed else ""
         cell[(label, scenario)] = (f"{mean:.3g}" if fell == 0
-                                   else f"{mean:.3g} ({fell}/{n} fell{spread})")
+                                   else f"{mean:.3g} ({fell}/{n} fell{failures}{spread})")
     for p in policies:
         cells = [cell.get((p, s), "--") for s in scenarios]
         lines.append(f"| {_name(p, bool(oracle[p]))} | " + " | ".join(cells) + " |")
@@ -252,7 +368,8 @@ def _walked(results: Any, policies: list[str], oracle: Any) -> list[str]:
         lengths) else ""
     return [*lines, "", f"Time walked (s): mean over seeds of the time of the fall, or the "
             f"episode's length{length} without one; `k/n fell`: seeds that fell, with the "
-            f"range when they differ.", ""]
+            f"range when they differ; `f failed`: of those, episodes that diverged or whose "
+            f"policy raised (a fall at that time).", ""]
 
 
 def section(directory: str | Path) -> list[str]:
@@ -341,7 +458,13 @@ def write_leaderboard(
         lines += [f"{DAGGER} Oracle: reads the true fault from the simulator (ground truth)."
                   " Shown as a bound on what perfect fault knowledge buys; not ranked.", ""]
     lines += ["## Overall", "", *_overall(summary, policies, ranks, oracle)]
-    lines += ["", f"Mean rank: average rank over {', '.join(HEADLINE)}.", ""]
+    common = rank_metrics(summary)
+    left = [m for m in HEADLINE if m not in common]
+    lines += ["", f"Mean rank: average rank over {', '.join(common) or 'no metric'}, the "
+              "headline metrics every ranked policy has"
+              + (f" ({', '.join(left)}: shown, not averaged)" if left else "") + ". `failed`:"
+              " episodes that diverged or whose policy raised; they rank below every"
+              " episode that ran, in every metric.", ""]
     if len(results) and {"n_steps", "dt", "time_to_fall_s"} <= set(results.columns):
         lines += ["### Time walked", "", *_walked(results, policies, oracle)]
     lines += ["### All metrics, all scenarios pooled", ""]

@@ -25,8 +25,13 @@ name                        unit    formula                                     
 ``zmp_margin_min_inst_mm``  mm      ``1000 min_k margin`` (instantaneous, spikes too)   higher
 ``zmp_margin_mean_mm``      mm      ``1000 mean_k margin``                              higher
 ``zmp_outside_frac``        1       ``mean_k [margin < 0]`` (ZMP metrics: finite rows)  lower
-``fell``                    0/1     1 if ``info["fell"]`` ever true                     lower
-``time_to_fall_s``          s       first ``t_k`` with ``fell``; NaN if not fallen      higher
+``fell``                    0/1     1 if ``info["fell"]`` ever true, or the episode     lower
+                                    failed (diverged or policy error)
+``time_to_fall_s``          s       first ``t_k`` with ``fell`` or ``diverged`` (the    higher
+                                    failure time); NaN if not fallen
+``diverged``                0/1     the physics diverged (``info["diverged"]``)         lower
+``policy_error``            0/1     the policy raised mid-episode (record's             lower
+                                    ``meta["policy_error"]``)
 ``saturation_frac``         1       ``mean_{k,j} saturated``                            lower
 ``fdi_delay_s``             s       first post ``t_k`` with any ``fault_detected``      lower
                                     minus ``t_f``; NaN without fault, estimator or
@@ -44,6 +49,12 @@ Recovery: with the error norm ``n_k = ||e_k||_2`` (deg) and the band
 no row precedes the fault), ``recovery_time_s = min(t_m + dt, t_end) - t_f`` where ``m``
 is the last post row with ``n_m > b`` (0 if there is none) and ``t_end`` the last row's
 time: if the error never settles, it is the remaining time ``t_end - t_f``.
+Failed episodes: a row with ``info["diverged"]`` holds no physical state; the metrics
+use the rows before it (the rows that ran), and the episode counts as a fall at that
+row's time. A policy error (:func:`~exo_gym.benchmark.runner.rollout` ends the episode
+and records ``meta["policy_error"]``) is a fall at the time the policy failed, the last
+recorded row's time (0 if it failed on the first step). The leaderboard ranks a policy's
+failed episodes below every episode that ran.
 FDI metrics are NaN for a policy without ``diag.fault_detected`` (no estimator), as is
 ``fault_est_rmse_nm`` without ``diag.fault_torque_hat``. The fault onset recorded is
 that of the schedule; row times are end-of-step times, so delays resolve to one ``dt``.
@@ -83,6 +94,8 @@ DIRECTION: Final[dict[str, str]] = {
     "zmp_outside_frac": "lower",
     "fell": "lower",
     "time_to_fall_s": "higher",
+    "diverged": "lower",
+    "policy_error": "lower",
     "saturation_frac": "lower",
     "fdi_delay_s": "lower",
     "fdi_missed": "lower",
@@ -297,7 +310,8 @@ def compute_metrics(record: EpisodeRecord) -> dict[str, float]:
     record : EpisodeRecord
         Needs the ``info`` columns ``time``, ``q_true``, ``dq_true``, ``q_ref``,
         ``torque_command``, ``torque_delivered``, ``cuff_force_n``, ``zmp_margin``,
-        ``fell``, ``saturated``; metadata ``dt`` and ``fault_onsets``.
+        ``fell``, ``saturated`` (``diverged`` if any); metadata ``dt`` and
+        ``fault_onsets`` (``policy_error`` if the policy raised).
 
     Returns
     -------
@@ -306,8 +320,34 @@ def compute_metrics(record: EpisodeRecord) -> dict[str, float]:
     """
     d = record.data
     dt = float(record.meta["dt"])
-    onsets = list(record.meta.get("fault_onsets", []))
-    joints = tuple(record.meta.get("joint_names", JOINT_INDEX))
+    policy_error = bool(record.meta.get("policy_error"))
+    t_all = d["time"].astype(float) if "time" in d else np.zeros(0)
+    diverged = np.asarray(d["diverged"], dtype=bool) if "diverged" in d else np.zeros(
+        t_all.size, dtype=bool)
+    # The rows that ran: a diverged row holds no physical state.
+    ran = int(np.argmax(diverged)) if diverged.any() else t_all.size
+    failure_t = float(t_all[ran]) if ran < t_all.size else NAN
+    if policy_error and np.isnan(failure_t):
+        failure_t = float(t_all[-1]) if t_all.size else 0.0
+    out = dict.fromkeys(METRIC_NAMES, NAN)
+    if ran:
+        out.update(_metrics_of_rows({k: v[:ran] for k, v in d.items()}, record.meta, dt))
+    fell = bool(out["fell"] == 1.0)
+    if not np.isnan(failure_t) and not fell:
+        out["fell"], out["time_to_fall_s"] = 1.0, failure_t
+    elif np.isnan(out["fell"]):
+        out["fell"] = 0.0
+    out["diverged"] = float(diverged.any())
+    out["policy_error"] = float(policy_error)
+    return {k: out[k] for k in METRIC_NAMES}
+
+
+def _metrics_of_rows(d: dict[str, np.ndarray], meta: dict[str, Any],
+                     dt: float) -> dict[str, float]:
+    """The metrics of :func:`compute_metrics` over recorded rows (at least one), all of
+    which ran (no diverged row)."""
+    onsets = list(meta.get("fault_onsets", []))
+    joints = tuple(meta.get("joint_names", JOINT_INDEX))
     t = d["time"].astype(float)
     n = t.size
     # A fault scheduled after the episode's end never happened in it.
@@ -325,15 +365,7 @@ def compute_metrics(record: EpisodeRecord) -> dict[str, float]:
     cuff = d["cuff_force_n"]
     out["interaction_rms_n"] = _rms(cuff)
     out["interaction_peak_n"] = float(np.max(cuff)) if cuff.size else NAN
-    margin = d["zmp_margin"].astype(float)
-    # The env reports no margin (NaN) on a step where the simulation diverged, and
-    # -inf when the foot would lift off.
-    held = sustained_min(margin[~np.isnan(margin)], max(1, round(FALL_TOLERANCE_S / dt)))
-    out["zmp_margin_min_mm"] = 1000.0 * held
-    margin = margin[np.isfinite(margin)]
-    out["zmp_margin_min_inst_mm"] = 1000.0 * float(margin.min()) if margin.size else NAN
-    out["zmp_margin_mean_mm"] = 1000.0 * float(margin.mean()) if margin.size else NAN
-    out["zmp_outside_frac"] = float(np.mean(margin < 0.0)) if margin.size else NAN
+    out.update(zmp_metrics(d, dt))
     fell = np.asarray(d["fell"], dtype=bool)
     out["fell"] = float(fell.any())
     out["time_to_fall_s"] = float(t[np.argmax(fell)]) if fell.any() else NAN
@@ -344,4 +376,33 @@ def compute_metrics(record: EpisodeRecord) -> dict[str, float]:
     out["fault_est_rmse_nm"] = fault_estimate_rmse(
         d.get("diag.fault_torque_hat"), d.get("fault.torque_added"), t, onsets
     )
-    return {k: out[k] for k in METRIC_NAMES}
+    return out
+
+
+def zmp_metrics(d: dict[str, np.ndarray], dt: float) -> dict[str, float]:
+    """ZMP margin metrics of recorded rows.
+
+    Parameters
+    ----------
+    d : dict of str to ndarray
+        Columns; uses ``zmp_margin`` (m, shape (N,)).
+    dt : float
+        Control period (s).
+
+    Returns
+    -------
+    dict
+        ``zmp_margin_min_mm``, ``zmp_margin_min_inst_mm``, ``zmp_margin_mean_mm``,
+        ``zmp_outside_frac``.
+    """
+    out: dict[str, float] = {}
+    margin = d["zmp_margin"].astype(float)
+    # The env reports no margin (NaN) on a step where the simulation diverged, and
+    # -inf when the foot would lift off.
+    held = sustained_min(margin[~np.isnan(margin)], max(1, round(FALL_TOLERANCE_S / dt)))
+    out["zmp_margin_min_mm"] = 1000.0 * held
+    margin = margin[np.isfinite(margin)]
+    out["zmp_margin_min_inst_mm"] = 1000.0 * float(margin.min()) if margin.size else NAN
+    out["zmp_margin_mean_mm"] = 1000.0 * float(margin.mean()) if margin.size else NAN
+    out["zmp_outside_frac"] = float(np.mean(margin < 0.0)) if margin.size else NAN
+    return out

@@ -10,6 +10,14 @@ the stable-baselines3 calling convention::
 ``observe_info`` is how an oracle (``uses_ground_truth = True``) receives ground truth;
 it is a no-op for every honest policy, and the record says which kind ran.
 
+Failed episodes: a step whose physics diverged (``info["diverged"]``) ends the episode
+(the env terminates it) and the record's ``meta["diverged"]`` is True. A policy that
+raises in ``predict``, ``diagnostics`` or ``observe_info``, or returns an action the env
+refuses as not finite, ends its episode in :func:`rollout` as well: the record keeps the
+steps before, ``meta["policy_error"]`` holds ``"<ExceptionType>: <message>"`` (``""``
+when the policy did not raise). :mod:`~exo_gym.benchmark.metrics` scores both as a fall
+at that time. ``rollout(..., policy_errors="raise")`` lets the exception through.
+
 :func:`rollout_vector` runs the episodes of several (scenario, seed) pairs at once: a
 policy over copies (``exo_gym.controllers.make_vector``) on the vector env
 (``gym.make_vec("ExoFault-v0", num_envs=n, scenario=[...])``), recorded by a
@@ -80,6 +88,7 @@ def rollout(
     record_diagnostics: bool = True,
     *,
     meta: Mapping[str, Any] | None = None,
+    policy_errors: str = "record",
 ) -> EpisodeRecord:
     """Run one episode and record every step.
 
@@ -97,15 +106,24 @@ def rollout(
         Record ``policy.diagnostics()`` each step (needed for the FDI metrics).
     meta : mapping, optional
         Extra metadata (``policy``, ``label``, ``scenario``...) merged into the record's.
+    policy_errors : {"record", "raise"}, default "record"
+        What an exception of the policy mid-episode (in ``predict``, ``diagnostics`` or
+        ``observe_info``, or a non-finite action the env refuses) does: end the episode
+        and record it as failed (``meta["policy_error"]``), or propagate. Errors in
+        ``reset`` and in the env always propagate.
 
     Returns
     -------
     EpisodeRecord
         Columns of shape ``(n_steps, ...)``; metadata with ``dt`` (s), ``fault_onsets``,
-        ``joint_names``, ``seed`` and ``uses_ground_truth``.
+        ``joint_names``, ``seed``, ``uses_ground_truth``, ``terminated``, ``diverged``
+        (bool) and ``policy_error`` (str, ``""`` if none).
     """
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
         raise ValueError(f"seed must be a non-negative int, got {seed!r}")
+    if policy_errors not in ("record", "raise"):
+        raise ValueError(f"policy_errors must be 'record' or 'raise', got {policy_errors!r}")
+    catch = policy_errors == "record"
     seed = int(seed)
     start = time.perf_counter()
     obs, _ = env.reset(seed=seed)
@@ -117,22 +135,72 @@ def rollout(
     observe = getattr(policy, "observe_info", None)
     state = None
     episode_start = np.ones(1, dtype=bool)
+    error = ""
+    terminated = False
     while True:
-        action, state = policy.predict(
-            obs, state=state, episode_start=episode_start, deterministic=True
-        )
-        episode_start = np.zeros(1, dtype=bool)
-        diag = diagnostics() if diagnostics is not None else None
-        next_obs, reward, terminated, truncated, info = env.step(action)
+        try:
+            action, state = policy.predict(
+                obs, state=state, episode_start=episode_start, deterministic=True
+            )
+            episode_start = np.zeros(1, dtype=bool)
+            diag = diagnostics() if diagnostics is not None else None
+        except Exception as exc:
+            if not catch:
+                raise
+            error = _error_text(exc)
+            break
+        try:
+            next_obs, reward, terminated, truncated, info = env.step(action)
+        except ValueError as exc:
+            # The env refuses a non-finite action (a policy that blew up); anything else
+            # it raises is not the policy's failure.
+            if not catch or _finite(action):
+                raise
+            error = f"non-finite action: {_error_text(exc)}"
+            break
+        observe_error = ""
         if observe is not None:
-            observe(info)
+            try:
+                observe(info)
+            except Exception as exc:
+                if not catch:
+                    raise
+                observe_error = _error_text(exc)
         recorder.add(obs, action, info, diag, float(reward))
         obs = next_obs
+        if observe_error:
+            error = observe_error
+            break
         if terminated or truncated:
             break
     info_meta = _episode_meta(policy, unwrapped, _scenario_name(env), seed, onsets,
-                              bool(terminated), time.perf_counter() - start, meta)
-    return recorder.finish(info_meta)
+                              bool(terminated) or bool(error), time.perf_counter() - start,
+                              meta)
+    info_meta["policy_error"] = error
+    return _with_failure(recorder.finish(info_meta))
+
+
+def _error_text(exc: BaseException) -> str:
+    """``"<ExceptionType>: <first line of the message>"`` of a policy's exception."""
+    lines = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {lines[0] if lines else ''}".rstrip(": ")
+
+
+def _finite(action: Any) -> bool:
+    """Whether an action converts to finite numbers (False for NaN, inf or garbage)."""
+    try:
+        return bool(np.isfinite(np.asarray(action, dtype=np.float64)).all())
+    except (TypeError, ValueError):
+        return False
+
+
+def _with_failure(record: EpisodeRecord) -> EpisodeRecord:
+    """Set ``meta["diverged"]`` (any step with ``info["diverged"]``) and default
+    ``meta["policy_error"]`` to ``""``: the same on the single and the batched path."""
+    col = record.data.get("diverged")
+    record.meta["diverged"] = bool(col.any()) if col is not None else False
+    record.meta.setdefault("policy_error", "")
+    return record
 
 
 def _episode_meta(policy: Any, base: Any, scenario: str, seed: int, onsets: list[FaultOnset],
@@ -187,8 +255,16 @@ def rollout_vector(
     -------
     list of EpisodeRecord
         Copy ``i``'s record equals ``rollout(single_policy, single_env, seeds[i])`` for
-        copy ``i``'s scenario. Every copy's episode ends at its own termination or
-        truncation; copies that end early are stepped on (autoreset) but not recorded.
+        copy ``i``'s scenario (a diverged copy included). Every copy's episode ends at its
+        own termination or truncation; copies that end early are stepped on (autoreset)
+        but not recorded.
+
+    Raises
+    ------
+    Exception
+        Whatever the policy over copies raises: its failure cannot be told apart by
+        copy, so the episodes are to be run again one by one (:func:`rollout` records
+        a policy's error per episode), as :func:`exo_gym.benchmark.sweep.run_job` does.
     """
     n = int(venv.num_envs)
     seeds = list(seeds)
@@ -239,4 +315,4 @@ def rollout_vector(
         out_metas.append(_episode_meta(policy, base, str(getattr(scenario, "name", scenario)),
                                        seeds[i], onsets[i], bool(terminated_at[i]), wall,
                                        metas[i]))
-    return recorder.finish(lengths, out_metas)
+    return [_with_failure(r) for r in recorder.finish(lengths, out_metas)]
