@@ -151,3 +151,75 @@ def test_leaderboard_command_end_to_end(tmp_path: Path, capsys) -> None:
     assert section(out)[0].startswith(f"## `{SYN_ID}`")
     with pytest.raises(ValueError, match=r"--section .*no leaderboard\.csv"):
         main([*with_section[:-1], str(tmp_path / "missing")])
+
+
+def _episodes(policies: dict[str, dict[str, float]], n_seeds: int = 4) -> pd.DataFrame:
+    """Episodes of ``policies`` (label -> metric overrides) on one scenario, every other
+    metric 1.0 and no failure."""
+    rows = []
+    for label, values in policies.items():
+        for seed in range(n_seeds):
+            row = dict.fromkeys(METRIC_NAMES, 1.0)
+            row.update(fell=0.0, time_to_fall_s=np.nan, diverged=0.0, policy_error=0.0,
+                       fdi_missed=np.nan, fdi_delay_s=np.nan)
+            row.update({k: (v[seed] if isinstance(v, list) else v) for k, v in values.items()})
+            row.update(label=label, policy=label, scenario="s", seed=seed, oracle=False,
+                       n_steps=1000, dt=0.01)
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def test_time_to_fall_ranks_never_falling_best_then_later_falls() -> None:
+    df = _episodes({"walker": {},
+                    "early": {"fell": 1.0, "time_to_fall_s": 1.0},
+                    "late": {"fell": 1.0, "time_to_fall_s": 5.0},
+                    "sometimes": {"fell": [1.0, 0.0, 0.0, 0.0],
+                                  "time_to_fall_s": [0.5, np.nan, np.nan, np.nan]}})
+    s = summarize(df, n_resamples=50)
+    rank = s[(s["scenario"] == OVERALL) & (s["metric"] == "time_to_fall_s")].set_index(
+        "policy")["rank"]
+    assert rank.to_dict() == {"early": 4.0, "late": 3.0, "sometimes": 2.0, "walker": 1.0}
+
+
+def test_a_never_falling_policy_shows_never_fell(tmp_path: Path) -> None:
+    df = _episodes({"walker": {}, "early": {"fell": 1.0, "time_to_fall_s": 1.0}})
+    write_leaderboard(df, tmp_path, {}, n_resamples=50)
+    line = next(ln for ln in (tmp_path / "leaderboard.md").read_text().splitlines()
+                if ln.startswith("| `time_to_fall_s`"))
+    assert "never fell (1)" in line and "(2)" in line
+
+
+def test_a_missed_detection_never_ranks_first() -> None:
+    # The only ranked policy with an estimator, which missed one detection of four.
+    alone = _episodes({"plain": {}, "det": {"fdi_missed": [1.0, 0.0, 0.0, 0.0],
+                                            "fdi_delay_s": [np.nan, 0.1, 0.1, 0.1]}})
+    s = summarize(alone, n_resamples=50).set_index(["scenario", "metric", "policy"])["rank"]
+    assert s[(OVERALL, "fdi_missed", "det")] == 2 and s[(OVERALL, "fdi_delay_s", "det")] == 2
+    # A detector that misses nothing ranks above a faster one that misses.
+    two = _episodes({"sure": {"fdi_missed": 0.0, "fdi_delay_s": 0.2},
+                     "fast": {"fdi_missed": [1.0, 0.0, 0.0, 0.0],
+                              "fdi_delay_s": [np.nan, 0.05, 0.05, 0.05]},
+                     "deaf": {"fdi_missed": 1.0}})
+    s = summarize(two, n_resamples=50).set_index(["scenario", "metric", "policy"])["rank"]
+    assert [s[(OVERALL, "fdi_delay_s", p)] for p in ("sure", "fast", "deaf")] == [1, 2, 3]
+    assert [s[(OVERALL, "fdi_missed", p)] for p in ("sure", "fast", "deaf")] == [1, 2, 3]
+
+
+def test_the_mean_rank_averages_one_metric_set_for_every_policy() -> None:
+    from exo_gym.benchmark.leaderboard import HEADLINE, mean_rank, rank_metrics
+
+    # 'est' is worse than 'plain' in every headline metric they share; only 'est' has an
+    # estimator (fdi_delay_s), which must not earn it a free rank.
+    worse = {m: (2.0 if DIRECTION[m] == "lower" else 0.5) for m in HEADLINE if m != "fell"}
+    df = _episodes({"plain": {}, "est": {**worse, "fdi_missed": 0.0, "fdi_delay_s": 0.1}})
+    s = summarize(df, n_resamples=50)
+    common = rank_metrics(s)
+    assert "fdi_delay_s" not in common and set(common) == set(HEADLINE) - {"fdi_delay_s"}
+    ranks = mean_rank(s)
+    # 'fell' ties (nobody fell): rank 1 for both; every other shared metric: est 2.
+    n = len(common)
+    assert ranks["plain"] == 1.0 and ranks["est"] == pytest.approx((2.0 * (n - 1) + 1.0) / n)
+    md_dir = Path(pytest.importorskip("tempfile").mkdtemp())
+    write_leaderboard(df, md_dir, {}, n_resamples=50)
+    text = (md_dir / "leaderboard.md").read_text()
+    assert "fdi_delay_s: shown, not averaged" in text
