@@ -12,6 +12,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any
 
+from exo_gym.faults.ranges import ENV_RANGES
 from exo_gym.model.anthropometry import Subject
 
 GROUNDS = ("pinned", "contact")
@@ -56,9 +57,11 @@ class EnvConfig:
     render_mode : str or None
         ``None`` or ``"rgb_array"``.
     cuff_stiffness_n_m : float
-        Cuff translational stiffness (N/m), in [0, 1e5] (method notes 5: 1-10 kN/m).
+        Cuff translational stiffness (N/m), in [0, 2e5] (method notes 5: 1-10 kN/m).
     cuff_damping_n_s_m : float
-        Cuff damping (N s/m), in [0, 1e4].
+        Cuff damping (N s/m), in [0, 150]. With the control period ``T`` the pair must
+        also satisfy the cuff stability bound ``T * 4 / kg * (B + K T / 2) <= 1``
+        (:mod:`exo_gym.faults.ranges`; every pair in range does at 1 kHz).
     reset_noise_scale : float
         Uniform joint-angle perturbation (rad) of the initial state, in [0, 0.2].
     w_tracking, w_zmp, w_effort, w_interaction : float
@@ -142,40 +145,23 @@ class EnvConfig:
         return round(self.physics_hz / self.control_hz)
 
 
-_RANGES: dict[str, tuple[float, float, bool]] = {
-    # name: (lo, hi, lo_open)
-    "stride_time": (1.0, 1.6, False),
-    "duration": (0.0, 600.0, True),
-    "control_hz": (50.0, 5000.0, False),
-    "physics_hz": (50.0, 20000.0, False),
-    "fall_tolerance_s": (0.0, 1.0, False),
-    "cuff_stiffness_n_m": (0.0, 1e5, False),
-    "cuff_damping_n_s_m": (0.0, 1e4, False),
-    "reset_noise_scale": (0.0, 0.2, False),
-    "w_tracking": (0.0, 1e3, False),
-    "w_zmp": (0.0, 1e3, False),
-    "w_effort": (0.0, 1e3, False),
-    "w_interaction": (0.0, 1e3, False),
-    "foot_friction": (0.0, 3.0, True),
-    "fall_height_fraction": (0.3, 0.95, False),
-    "fall_trunk_pitch_deg": (10.0, 90.0, False),
-    "simbicon_cd": (0.0, 5.0, False),
-    "simbicon_cv": (0.0, 5.0, False),
-    "simbicon_torso_gain": (0.0, 2.0, False),
-    "harness_stiffness_n_m": (0.0, 1e5, False),
-    "harness_damping_n_s_m": (0.0, 1e4, False),
-}
+# The numeric arguments' ranges: exo_gym.faults.ranges.ENV_RANGES, the one table the
+# card loader, this module and the docs read.
+_RANGES = {k: r for k, r in ENV_RANGES.items() if not k.startswith("subject.")
+           and not k.endswith("[]") and not k.startswith("render_")}
 
 
 def _number(name: str, value: Any) -> float:
-    lo, hi, lo_open = _RANGES[name]
+    r = ENV_RANGES[name]
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise TypeError(f"{name} must be a number, got {type(value).__name__}")
     v = float(value)
-    ok = (lo < v if lo_open else lo <= v) and v <= hi and math.isfinite(v)
+    lo, hi = r.lo, r.hi
+    assert lo is not None and hi is not None
+    ok = (lo < v if r.lo_open else lo <= v) and v <= hi and math.isfinite(v)
     if not ok:
-        left = "(" if lo_open else "["
-        raise ValueError(f"{name} must be in {left}{lo:g}, {hi:g}], got {value!r}")
+        left = "(" if r.lo_open else "["
+        raise ValueError(f"{name} must be in {left}{lo:g}, {hi:g}] ({r.unit}), got {value!r}")
     return v
 
 

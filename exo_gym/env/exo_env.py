@@ -27,6 +27,7 @@ from exo_gym.env.physics import PinnedPhysics
 from exo_gym.env.rewards import RewardTerms
 from exo_gym.env.zmp import support_margin
 from exo_gym.faults import FaultEngine, Scenario, load_scenario, sample_uncertainty
+from exo_gym.faults.ranges import CUFF_INV_MASS_MAX, cuff_stability_number
 from exo_gym.gait import GaitReference, HumanIntent, WaistProfile
 from exo_gym.joints import JOINT_NAMES, N_JOINTS
 from exo_gym.model.anthropometry import body_model
@@ -57,6 +58,36 @@ _OBS_REF = slice(_S["q_ref"].start, _S["ddq_ref"].stop)
 assert _OBS_REF.stop - _OBS_REF.start == 3 * N_JOINTS
 _OBS_INFO_REF = slice(_S["q_ref"].start, _S["dq_ref"].stop)
 _OBS_SIN, _OBS_COS, _OBS_STANCE = _S["phase"].start, _S["phase"].start + 1, _S["stance"].start
+
+
+def _check_cuff_stability(k: float, b: float, dt: float, k_card: bool, b_card: bool) -> None:
+    """Refuse cuffs that the control period ``dt`` (s) cannot integrate stably.
+
+    Parameters
+    ----------
+    k, b : float
+        Effective cuff stiffness (N/m) and damping (N s/m).
+    dt : float
+        Control period (s): the cuff force is held over it.
+    k_card, b_card : bool
+        Whether the stiffness and damping come from the scenario card (``human:``)
+        rather than the keyword arguments (named in the error).
+
+    Raises
+    ------
+    ValueError
+        If the cuff stability number of :mod:`exo_gym.faults.ranges` exceeds 1.
+    """
+    s = cuff_stability_number(k, b, dt)
+    if s > 1.0:
+        kn = "scenario human.cuff_stiffness" if k_card else "cuff_stiffness_n_m"
+        bn = "scenario human.cuff_damping" if b_card else "cuff_damping_n_s_m"
+        b_max = 1.0 / (dt * CUFF_INV_MASS_MAX) - 0.5 * k * dt
+        raise ValueError(
+            f"{kn}={k:g} N/m and {bn}={b:g} N s/m are not stable at control_hz={1 / dt:g}: "
+            f"need control period * {CUFF_INV_MASS_MAX:g}/kg * (B + K * period / 2) <= 1, "
+            f"got {s:.3g} (with this K, B <= {max(b_max, 0.0):.3g} N s/m); lower the cuff "
+            "values, raise control_hz, or pass interaction=False")
 
 
 class ExoFaultEnv(gym.Env):
@@ -108,6 +139,9 @@ class ExoFaultEnv(gym.Env):
         hs = self.scenario.human
         k = hs.cuff_stiffness if hs.cuff_stiffness is not None else cfg.cuff_stiffness_n_m
         b = hs.cuff_damping if hs.cuff_damping is not None else cfg.cuff_damping_n_s_m
+        if cfg.interaction:
+            _check_cuff_stability(k, b, cfg.dt, hs.cuff_stiffness is not None,
+                                  hs.cuff_damping is not None)
         self.cuffs = CuffModel(self.body.thigh_m, self.body.shank_m, k, b)
         self.rewards = RewardTerms(cfg.w_tracking, cfg.w_zmp, cfg.w_effort, cfg.w_interaction,
                                    self.torque_limits)

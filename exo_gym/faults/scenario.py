@@ -20,13 +20,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import re
 from dataclasses import dataclass, field
 from typing import Any, Final
 
 from exo_gym.faults import _validate as v
 from exo_gym.faults.params import CHANNELS, PARAMS, fault_types
+from exo_gym.faults.ranges import CARD_RANGES
 from exo_gym.faults.schedule import PROFILES, Schedule
 
 ScenarioError = v.ScenarioError
@@ -119,12 +119,14 @@ class HumanSpec:
     Attributes
     ----------
     stride_time_cv, amplitude_cv : float
-        Coefficients of variation (fractions, [0, 0.5]) of stride time and joint
-        trajectory amplitude.
+        Coefficients of variation (fractions, in [0, 0.1] and [0, 0.2]) of stride time
+        and joint trajectory amplitude.
     cuff_stiffness : float or None
-        Cuff stiffness override (N/m), None for the environment's default.
+        Cuff stiffness override (N/m, in (0, 2e5]), None for the environment's default.
     cuff_damping : float or None
-        Cuff damping override (N s/m), None for the environment's default.
+        Cuff damping override (N s/m, in [0, 150]), None for the environment's default.
+        Ranges: :data:`exo_gym.faults.ranges.CARD_RANGES` (the cuff's from the
+        stability bound stated there).
     """
 
     stride_time_cv: float = 0.0
@@ -223,8 +225,7 @@ class Scenario:
             raise v.fail("name", f"must match {_NAME_RE.pattern} (lower case, digits, _ or -), "
                          f"got {name!r}")
         desc = v.read_str(d.get("description", ""), "description")
-        duration = v.read_float(d.get("duration", DEFAULT_DURATION_S), "duration", 0.0, 3600.0,
-                                "s", lo_open=True)
+        duration = _read(d.get("duration", DEFAULT_DURATION_S), "duration")
         raw_faults = d.get("faults", [])
         if raw_faults is None:
             raw_faults = []
@@ -233,25 +234,19 @@ class Scenario:
         faults = tuple(_read_fault(f, v.join("faults", k), duration)
                        for k, f in enumerate(raw_faults))
         n = v.check_keys(d.get("noise"), "noise", ("torque", "encoder_std"))
-        noise = NoiseSpec(v.read_float(n.get("torque", 0.0), "noise.torque", 0.0, 1.0,
-                                       "fraction of the command"),
-                          v.read_float(n.get("encoder_std", 0.0), "noise.encoder_std", 0.0, 0.1,
-                                       "rad"))
+        noise = NoiseSpec(_read(n.get("torque", 0.0), "noise.torque"),
+                          _read(n.get("encoder_std", 0.0), "noise.encoder_std"))
         u = v.check_keys(d.get("uncertainty"), "uncertainty", ("mass", "inertia", "com",
                                                                "friction"))
-        unc = UncertaintySpec(**{k: v.read_float(u.get(k, 0.0), f"uncertainty.{k}", 0.0, 0.5,
-                                                 "fraction")
+        unc = UncertaintySpec(**{k: _read(u.get(k, 0.0), f"uncertainty.{k}")
                                  for k in ("mass", "inertia", "com", "friction")})
         h = v.check_keys(d.get("human"), "human", ("stride_time_cv", "amplitude_cv",
                                                    "cuff_stiffness", "cuff_damping"))
         human = HumanSpec(
-            v.read_float(h.get("stride_time_cv", 0.0), "human.stride_time_cv", 0.0, 0.5,
-                         "fraction"),
-            v.read_float(h.get("amplitude_cv", 0.0), "human.amplitude_cv", 0.0, 0.5, "fraction"),
-            v.read_optional_float(h.get("cuff_stiffness"), "human.cuff_stiffness", 0.0, 1e6,
-                                  "N/m", lo_open=True),
-            v.read_optional_float(h.get("cuff_damping"), "human.cuff_damping", 0.0, 1e5,
-                                  "N s/m"))
+            _read(h.get("stride_time_cv", 0.0), "human.stride_time_cv"),
+            _read(h.get("amplitude_cv", 0.0), "human.amplitude_cv"),
+            _read_optional(h.get("cuff_stiffness"), "human.cuff_stiffness"),
+            _read_optional(h.get("cuff_damping"), "human.cuff_damping"))
         dist = d.get("disturbance")
         disturbance = None if dist is None else _read_disturbance(dist, "disturbance")
         return cls(name, desc, duration, faults, noise, unc, human, disturbance)
@@ -277,6 +272,16 @@ class Scenario:
         return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
+def _read(value: Any, path: str, key: str | None = None) -> float:
+    """A number of the card at ``path``, in its range ``CARD_RANGES[key or path]``."""
+    return float(v.read_number(value, path, CARD_RANGES[key or path]))
+
+
+def _read_optional(value: Any, path: str, key: str | None = None) -> float | None:
+    """:func:`_read`, with ``None`` (YAML ``null``) passed through."""
+    return None if value is None else _read(value, path, key)
+
+
 def _read_fault(data: Any, path: str, duration: float) -> FaultSpec:
     d = v.check_keys(data, path, _FAULT_KEYS, ("channel", "type", "onset"))
     channel = v.read_str(d["channel"], v.join(path, "channel"), CHANNELS)
@@ -295,8 +300,7 @@ def _read_schedule(d: Any, path: str, duration: float) -> Schedule:
         if kappa_raw is None:
             raise v.fail(v.join(path, "kappa"), "required for profile 'incipient': "
                          "a number in (0, 1000] (1/s)")
-        kappa: float | None = v.read_float(kappa_raw, v.join(path, "kappa"), 0.0, 1000.0, "1/s",
-                                           lo_open=True)
+        kappa: float | None = _read(kappa_raw, v.join(path, "kappa"), "faults[].kappa")
     else:
         if kappa_raw is not None:
             raise v.fail(v.join(path, "kappa"), "applies only to profile 'incipient'; "
@@ -313,7 +317,7 @@ def _read_disturbance(data: Any, path: str) -> DisturbanceSpec:
                      ("type", "amplitude"))
     dtype = v.read_str(d["type"], v.join(path, "type"), ("sinusoidal", "band_limited"))
     joints = v.read_joints(d, path)
-    amp = v.read_float(d["amplitude"], v.join(path, "amplitude"), 0.0, 1000.0, "N m")
+    amp = _read(d["amplitude"], v.join(path, "amplitude"), "disturbance.amplitude")
     onset = v.read_float(d.get("onset", 0.0), v.join(path, "onset"), 0.0, None, "s")
     end = v.read_optional_float(d.get("end"), v.join(path, "end"), onset, None, "s",
                                 lo_open=True)
@@ -325,17 +329,17 @@ def _read_disturbance(data: Any, path: str) -> DisturbanceSpec:
     if dtype == "sinusoidal":
         if "frequency_hz" not in d:
             raise v.fail(v.join(path, "frequency_hz"), "required for type 'sinusoidal'")
-        f = v.read_float(d["frequency_hz"], v.join(path, "frequency_hz"), 0.0, 100.0, "Hz",
-                         lo_open=True)
-        ph = v.read_float(d.get("phase", 0.0), v.join(path, "phase"), -2 * math.pi,
-                          2 * math.pi, "rad")
+        f = _read(d["frequency_hz"], v.join(path, "frequency_hz"), "disturbance.frequency_hz")
+        ph = _read(d.get("phase", 0.0), v.join(path, "phase"), "disturbance.phase")
         return DisturbanceSpec(dtype, joints, amp, f, ph, None, 16, onset, end)
     bp = v.join(path, "band_hz")
     band = d.get("band_hz")
     if not isinstance(band, list | tuple) or len(band) != 2:
         raise v.fail(bp, "required for type 'band_limited': a list [low, high] in Hz")
-    lo = v.read_float(band[0], v.join(bp, 0), 0.0, 100.0, "Hz")
-    hi = v.read_float(band[1], v.join(bp, 1), lo, 100.0, "Hz", lo_open=True)
+    lo = _read(band[0], v.join(bp, 0), "disturbance.band_hz[]")
+    hi = _read(band[1], v.join(bp, 1), "disturbance.band_hz[]")
+    if hi <= lo:
+        raise v.fail(v.join(bp, 1), f"must be > the band's low end {lo:g} Hz, got {band[1]!r}")
     comps = int(v.read_number(d.get("components", 16), v.join(path, "components"),
-                              v.NumberSchema(1, 256, "", integer=True)))
+                              CARD_RANGES["disturbance.components"]))
     return DisturbanceSpec(dtype, joints, amp, 0.0, 0.0, (lo, hi), comps, onset, end)

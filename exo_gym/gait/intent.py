@@ -18,10 +18,9 @@ import math
 
 import numpy as np
 
+from exo_gym.faults.ranges import AMPLITUDE_CV_MAX, STRIDE_TIME_CV_MAX
 from exo_gym.gait.reference import GaitReference
 
-STRIDE_TIME_CV_MAX = 0.1
-AMPLITUDE_CV_MAX = 0.2
 CLIP_SIGMA = 3.0
 
 

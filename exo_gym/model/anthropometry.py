@@ -28,6 +28,12 @@ SEGMENTS: tuple[str, ...] = (
 """Body names of the model (MuJoCo bodies carry these names)."""
 
 
+SUBJECT_MASS_KG: tuple[float, float] = (30.0, 150.0)
+"""Allowed wearer body mass (kg)."""
+SUBJECT_HEIGHT_M: tuple[float, float] = (1.2, 2.1)
+"""Allowed wearer standing height (m)."""
+
+
 @dataclass(frozen=True)
 class Subject:
     """The wearer.
@@ -44,10 +50,13 @@ class Subject:
     height_m: float = 1.75
 
     def __post_init__(self) -> None:
-        if not 30.0 <= float(self.mass_kg) <= 150.0:
-            raise ValueError(f"subject.mass_kg must be in [30, 150] kg, got {self.mass_kg}")
-        if not 1.2 <= float(self.height_m) <= 2.1:
-            raise ValueError(f"subject.height_m must be in [1.2, 2.1] m, got {self.height_m}")
+        (m_lo, m_hi), (h_lo, h_hi) = SUBJECT_MASS_KG, SUBJECT_HEIGHT_M
+        if not m_lo <= float(self.mass_kg) <= m_hi:
+            raise ValueError(f"subject.mass_kg must be in [{m_lo:g}, {m_hi:g}] kg, "
+                             f"got {self.mass_kg}")
+        if not h_lo <= float(self.height_m) <= h_hi:
+            raise ValueError(f"subject.height_m must be in [{h_lo:g}, {h_hi:g}] m, "
+                             f"got {self.height_m}")
 
 
 @dataclass(frozen=True)
