@@ -6,10 +6,14 @@
   vector env (:class:`AgentPolicyVector`, row by row the same bits).
 * :mod:`exo_gym.rl.wrappers`: unit-action torque maps (pure and residual), the action
   hold, and domain randomisation over the ``tune`` suite.
+* :func:`make_sb3_vec_env`: an SB3 ``VecEnv`` over the batched vector env (the wrappers
+  in vector form; bit for bit a ``DummyVecEnv`` of single envs).
 * :func:`exo_gym.rl.training.train`: resumable SB3 training (``baselines/train.py``).
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 from exo_gym.rl.config import AgentSpec, RunConfig, parse_entry, read_hyperparams
 from exo_gym.rl.policy import (
@@ -33,8 +37,20 @@ from exo_gym.rl.wrappers import (
 )
 
 __all__ = [
-    "ALGORITHMS", "ActionHold", "AgentPolicy", "AgentPolicyVector", "AgentSpec",
+    "ALGORITHMS", "ActionHold", "AgentPolicy", "AgentPolicyVector", "AgentSpec", "ExoSB3VecEnv",
     "NormalizedTorque", "ObsNormalizer", "Policy", "ResidualController", "RunConfig",
     "TorqueMap", "TuneSuiteEnv", "check_disjoint", "hold_steps", "load_policy",
-    "load_policy_vector", "make_agent_env", "parse_entry", "read_agent", "read_hyperparams",
+    "load_policy_vector", "make_agent_env", "make_sb3_vec_env", "parse_entry", "read_agent",
+    "read_hyperparams",
 ]
+
+_LAZY = {"ExoSB3VecEnv", "make_sb3_vec_env"}  # import stable-baselines3 only when used
+
+
+def __getattr__(name: str) -> Any:
+    """``make_sb3_vec_env`` and ``ExoSB3VecEnv`` from :mod:`exo_gym.rl.vec_env`, on use."""
+    if name in _LAZY:
+        from exo_gym.rl import vec_env
+
+        return getattr(vec_env, name)
+    raise AttributeError(f"module 'exo_gym.rl' has no attribute {name!r}")

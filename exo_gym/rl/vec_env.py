@@ -1,0 +1,352 @@
+"""stable-baselines3 on the batched vector env: :func:`make_sb3_vec_env` and :class:`ExoSB3VecEnv`.
+
+SB3 trains on its own ``VecEnv`` interface, not on Gymnasium's vector envs. This adapter
+puts ``gym.make_vec("ExoFault-v0", num_envs=n)`` (:class:`exo_gym.env.vector.ExoFaultVectorEnv`,
+every plant stepped in one MuJoCo batch call) behind that interface, with the training
+wrappers of :mod:`exo_gym.rl.wrappers` in vector form:
+
+* unit actions in [-1, 1]^7 mapped to the torque limits (``normalize_actions``), or a
+  residual correction around a model-based controller over copies (``residual``), by
+  the same :class:`~exo_gym.rl.wrappers.TorqueMap` arithmetic;
+* the action hold (``agent_hz``): one agent action held for ``k`` env steps, rewards
+  summed, a copy's hold ending at the step its episode ends.
+
+For the same seeds its observations, rewards, dones, ``terminal_observation`` and
+``TimeLimit.truncated`` equal, bit for bit, an SB3 ``DummyVecEnv`` of single envs wrapped
+by :func:`~exo_gym.rl.wrappers.make_agent_env` (tested). Episodes end and reset as in
+``DummyVecEnv``: a copy whose episode ends is reset at once (with the seed stream of the
+single env), its last observation goes to ``infos[i]["terminal_observation"]``.
+
+How a copy waits: the batched env steps every copy together, so a copy whose episode
+ends inside a hold is stepped at zero torque for the rest of the hold (its next episode,
+started by the env's own autoreset, is thrown away), and is then reset again from the
+random state it had when its episode ended, which gives exactly the episode the single
+env would have started (every random stream of an episode is drawn at reset from the
+env's ``np_random``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from exo_gym.joints import N_JOINTS
+from exo_gym.rl.wrappers import DEFAULT_ENV_ID, TorqueMap, hold_steps, unit_box
+
+try:  # SB3 is an optional dependency (the ``rl`` extra)
+    from stable_baselines3.common.vec_env import VecEnv as _VecEnvBase
+except ImportError:  # pragma: no cover - exercised only without the extra
+    _VecEnvBase = object  # type: ignore[assignment,misc]
+
+DEFAULT_INFO_KEYS: tuple[str, ...] = ("time", "fell")
+"""Env ``info`` keys copied into each copy's SB3 info (its value at the hold's last step)."""
+
+
+class ExoSB3VecEnv(_VecEnvBase):  # type: ignore[misc,valid-type]
+    """An SB3 ``VecEnv`` over a Gymnasium vector env of ``ExoFault-v0`` copies.
+
+    Parameters
+    ----------
+    venv : gymnasium.vector.VectorEnv
+        ``gym.make_vec("ExoFault-v0", num_envs=n, ...)``; next-step autoreset, resets
+        with ``options={"reset_mask": ...}``, its copies in ``venv.envs``.
+    normalize_actions : bool
+        Agent actions in [-1, 1]^7 (float32), torque = limits * a. False: raw torques
+        (N m, the env's float64 action space). A residual agent always uses unit actions.
+    agent_hz : float or None
+        Agent decision rate (Hz); None for the env's rate.
+    residual : float or None
+        Correction bound as a fraction of the torque limits, in (0, 1]; None: no
+        controller.
+    controller : str
+        Base controller of a residual agent (``exo_gym.controllers.make_vector``).
+    controller_params : mapping, optional
+        Its parameters (None: the shipped set).
+    info_keys : sequence of str
+        Env ``info`` keys copied into each copy's SB3 info.
+    suite_seeds : sequence of int, optional
+        If given, every episode's seed is drawn (uniformly, by a generator seeded by
+        :meth:`seed`) from these, as :class:`~exo_gym.rl.wrappers.TuneSuiteEnv` does.
+    """
+
+    def __init__(self, venv: Any, normalize_actions: bool = True, agent_hz: float | None = None,
+                 residual: float | None = None, controller: str = "pftc",
+                 controller_params: Mapping[str, Any] | None = None,
+                 info_keys: Sequence[str] = DEFAULT_INFO_KEYS,
+                 suite_seeds: Sequence[int] | None = None) -> None:
+        if _VecEnvBase is object:
+            raise ImportError("make_sb3_vec_env needs stable-baselines3 (pip install "
+                              "'exo_gym[rl]')")
+        base = venv.unwrapped
+        n = int(venv.num_envs)
+        self.venv = venv
+        self.k = hold_steps(float(base.dt), agent_hz)
+        self.torque_map = TorqueMap(base.torque_limits, residual)
+        self.unit = bool(normalize_actions) or residual is not None
+        space = unit_box() if self.unit else venv.single_action_space
+        super().__init__(n, venv.single_observation_space, space)
+        self.info_keys = tuple(str(k) for k in info_keys)
+        self.controller: Any = None
+        if residual is not None:
+            from exo_gym import controllers
+
+            self.controller = (controllers.make_vector(controller, venv) if controller_params
+                               is None else controllers.make_vector(
+                                   controller, venv, params_path=False, **dict(controller_params)))
+        self._suite_seeds = None if suite_seeds is None else np.asarray(suite_seeds, dtype=np.int64)
+        self._draw = np.random.default_rng(0)
+        self._obs = np.zeros((n, *venv.single_observation_space.shape))
+        self._actions = np.zeros((n, N_JOINTS))
+
+    # ------------------------------------------------------------------ SB3 VecEnv API
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        """Seed copy ``i``'s next reset with ``seed + i`` (SB3's convention); with
+        ``suite_seeds``, seed the generator that draws each episode's seed."""
+        if seed is not None and self._suite_seeds is not None:
+            self._draw = np.random.default_rng(int(seed))
+        return super().seed(seed)
+
+    def reset(self) -> np.ndarray:
+        """Reset every copy (with the seeds of :meth:`seed` once), return (n, n_obs)."""
+        n = self.num_envs
+        if self._suite_seeds is not None:
+            seeds: list[int | None] = self._episode_seeds(n)
+        else:
+            seeds = list(self._seeds)
+        obs, info = (self.venv.reset(seed=seeds) if any(s is not None for s in seeds)
+                     else self.venv.reset())
+        self.reset_infos = self._rows(info, np.ones(n, dtype=bool))
+        if self.controller is not None:
+            self.controller.reset()
+        self._obs = np.array(obs)
+        self._reset_seeds()
+        self._reset_options()
+        return self._obs.copy()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        """Store the agents' actions ((n, 7))."""
+        a = np.asarray(actions)
+        if a.shape != (self.num_envs, N_JOINTS):
+            raise ValueError(f"actions must have shape ({self.num_envs}, 7), got {a.shape}")
+        self._actions = a
+
+    def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
+        """One agent step of every copy (``k`` env steps, or fewer where an episode ends).
+
+        Returns
+        -------
+        obs : ndarray, shape (n, n_obs)
+            After the step; a copy whose episode ended shows its next first observation.
+        rewards : ndarray, shape (n,), float32
+            Sum of the env rewards of the hold (in float64, then cast, as DummyVecEnv).
+        dones : ndarray, shape (n,), bool
+        infos : list of dict
+            ``info_keys`` of each copy's last env step, ``TimeLimit.truncated``,
+            ``hold_steps`` (k > 1) and, at an episode's end, ``terminal_observation``.
+        """
+        n = self.num_envs
+        a = np.asarray(self._actions, dtype=np.float64)
+        running = np.ones(n, dtype=bool)
+        total = np.zeros(n)
+        taken = np.zeros(n, dtype=np.int64)
+        term = np.zeros(n, dtype=bool)
+        trunc = np.zeros(n, dtype=bool)
+        last_obs = self._obs.copy()
+        kept: dict[str, list[Any]] = {key: [None] * n for key in self.info_keys}
+        rng_state: dict[int, Any] = {}
+        obs = self._obs
+        for _ in range(self.k):
+            tau = self._torque(a, obs)
+            if not running.all():
+                tau[~running] = 0.0
+            obs, reward, terminated, truncated, info = self.venv.step(tau)
+            if self.controller is not None and hasattr(self.controller, "observe_info"):
+                self.controller.observe_info(info)
+            rows = np.flatnonzero(running)
+            total[rows] += reward[rows]
+            taken[rows] += 1
+            last_obs[rows] = obs[rows]
+            for key in self.info_keys:
+                if key in info:
+                    values = info[key]
+                    for i in rows.tolist():
+                        kept[key][i] = values[i]
+            ended = running & (terminated | truncated)
+            if ended.any():
+                term |= ended & terminated
+                trunc |= ended & truncated
+                for i in np.flatnonzero(ended).tolist():
+                    rng_state[i] = self.venv.envs[i].np_random.bit_generator.state
+                running &= ~ended
+                if not running.any():
+                    break
+        done = term | trunc
+        new_obs = np.array(obs)
+        new_obs[running] = last_obs[running]
+        infos: list[dict[str, Any]] = [{} for _ in range(n)]
+        for i in range(n):
+            for key in self.info_keys:
+                if kept[key][i] is not None:
+                    infos[i][key] = kept[key][i]
+            if self.k > 1:
+                infos[i]["hold_steps"] = int(taken[i])
+            infos[i]["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
+        if done.any():
+            new_obs = self._reset_done(done, rng_state, last_obs, new_obs, infos)
+        self._obs = new_obs
+        return new_obs.copy(), total.astype(np.float32), done, infos
+
+    def _reset_done(self, done: np.ndarray, rng_state: dict[int, Any], last_obs: np.ndarray,
+                    new_obs: np.ndarray, infos: list[dict[str, Any]]) -> np.ndarray:
+        """Reset the copies whose episode ended, from their random state at its end."""
+        for i in np.flatnonzero(done).tolist():
+            infos[i]["terminal_observation"] = last_obs[i].copy()
+            self.venv.envs[i].np_random.bit_generator.state = rng_state[i]
+        n = self.num_envs
+        options = {"reset_mask": done}
+        if self._suite_seeds is not None:
+            obs, info = self.venv.reset(seed=self._episode_seeds(n, done), options=options)
+        else:
+            obs, info = self.venv.reset(options=options)
+        for i, row in zip(np.flatnonzero(done).tolist(), self._rows(info, done), strict=True):
+            self.reset_infos[i] = row
+        if self.controller is not None:
+            self.controller.reset(mask=done)
+        out = np.array(new_obs)
+        out[done] = obs[done]
+        return out
+
+    def _torque(self, a: np.ndarray, obs: np.ndarray) -> np.ndarray:
+        """Env torques (N m, (n, 7)) for the agents' actions, as the single wrappers."""
+        if not self.unit:
+            return a.copy()
+        corr = self.torque_map.scale * np.clip(a, -1.0, 1.0)
+        if self.controller is None:
+            return corr
+        base, _ = self.controller.predict(obs)
+        lim = self.torque_map.limits
+        return np.clip(base + corr, -lim, lim)
+
+    def _episode_seeds(self, n: int, mask: np.ndarray | None = None) -> list[int | None]:
+        """A drawn suite seed for every copy (or those in ``mask``), in copy order."""
+        assert self._suite_seeds is not None
+        rows = range(n) if mask is None else np.flatnonzero(mask).tolist()
+        seeds: list[int | None] = [None] * n
+        for i in rows:
+            seeds[i] = int(self._suite_seeds[int(self._draw.integers(len(self._suite_seeds)))])
+        return seeds
+
+    def _rows(self, info: Mapping[str, Any], mask: np.ndarray) -> list[dict[str, Any]]:
+        """Per-copy dicts of ``info_keys`` for the copies in ``mask``."""
+        out = []
+        for i in np.flatnonzero(mask).tolist():
+            out.append({key: info[key][i] for key in self.info_keys if key in info})
+        return out
+
+    def close(self) -> None:
+        """Close the vector env."""
+        self.venv.close()
+
+    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
+        """An attribute of each copy's env (``venv.envs[i]``)."""
+        return [getattr(self.venv.envs[i], attr_name) for i in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
+        """Set an attribute on copies' envs."""
+        for i in self._get_indices(indices):
+            setattr(self.venv.envs[i], attr_name, value)
+
+    def env_method(self, method_name: str, *method_args: Any, indices: Any = None,
+                   **method_kwargs: Any) -> list[Any]:
+        """Call a method of copies' envs."""
+        return [getattr(self.venv.envs[i], method_name)(*method_args, **method_kwargs)
+                for i in self._get_indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
+        """No copy is wrapped (monitor with SB3's ``VecMonitor``)."""
+        return [False for _ in self._get_indices(indices)]
+
+
+def make_sb3_vec_env(env_id: str = DEFAULT_ENV_ID, n_envs: int = 16, seed: int | None = 0, *,
+                     normalize_actions: bool = True, agent_hz: float | None = None,
+                     residual: float | None = None, controller: str = "pftc",
+                     controller_params: Mapping[str, Any] | None = None,
+                     info_keys: Sequence[str] = DEFAULT_INFO_KEYS,
+                     suite: Any = None, **kwargs: Any) -> ExoSB3VecEnv:
+    """An SB3 ``VecEnv`` over ``gym.make_vec(env_id, num_envs=n_envs, **kwargs)``.
+
+    Parameters
+    ----------
+    env_id : str
+        ``"ExoFault-v0"`` (batched) or another id with a vector entry point.
+    n_envs : int
+        Copies, 1 to 65536.
+    seed : int or None
+        Copy ``i``'s first episode is seeded ``seed + i`` (as SB3's ``make_vec_env``);
+        later episodes continue each copy's seed stream, as a single env's ``reset()``.
+    normalize_actions : bool
+        Agent actions in [-1, 1]^7 mapped to the torque limits (default), so SB3's env
+        checker sees a symmetric unit box; False: raw torques (N m).
+    agent_hz : float or None
+        Agent rate (Hz): each action held for ``k = 1 / (dt * agent_hz)`` env steps.
+    residual : float or None
+        Residual agent: torque = clip(controller + residual * limits * a, +-limits).
+    controller, controller_params
+        Base controller of a residual agent (over copies, ``controllers.make_vector``).
+    info_keys : sequence of str
+        Env ``info`` keys in each copy's SB3 info (default ``time``, ``fell``).
+    suite : str or mapping, optional
+        Train on a suite: copy ``i`` runs scenario ``i mod m`` of its ``m`` scenarios (a
+        scenario card per copy; ``n_envs`` a multiple of ``m`` weighs them equally) and
+        every episode draws its seed from the suite's seeds, with a generator seeded by
+        ``seed``. The suite must share no scenario and no seed with the leaderboard's.
+        ``kwargs`` must then not set ``scenario``.
+    **kwargs
+        ``gym.make`` keyword arguments of the env (``duration``, ``scenario``...).
+
+    Returns
+    -------
+    ExoSB3VecEnv
+
+    Raises
+    ------
+    ValueError
+        On a bad ``n_envs``, ``seed``, ``agent_hz`` or ``residual``, before any env is built.
+    """
+    import exo_gym  # noqa: F401  (registers the env ids)
+
+    if isinstance(n_envs, bool) or not isinstance(n_envs, int | np.integer) or not (
+            1 <= n_envs <= 65536):
+        raise ValueError(f"n_envs must be an integer in [1, 65536], got {n_envs!r}")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int | np.integer)
+                             or seed < 0):
+        raise ValueError(f"seed must be a non-negative int or None, got {seed!r}")
+    if residual is not None and not (isinstance(residual, int | float) and 0.0 < residual <= 1.0):
+        raise ValueError(f"residual must be None or a fraction in (0, 1], got {residual!r}")
+    if agent_hz is not None and not (isinstance(agent_hz, int | float) and np.isfinite(agent_hz)
+                                     and agent_hz > 0):
+        raise ValueError(f"agent_hz must be None or a positive rate in Hz, got {agent_hz!r}")
+    suite_seeds = None
+    if suite is not None:
+        from exo_gym.faults import load_suite
+        from exo_gym.rl.wrappers import check_disjoint
+
+        if "scenario" in kwargs:
+            raise ValueError("kwargs must not set 'scenario' when suite is given: the suite "
+                             "chooses it")
+        s = load_suite(suite)
+        check_disjoint(s)
+        kwargs["scenario"] = [s.scenarios[i % len(s.scenarios)] for i in range(int(n_envs))]
+        suite_seeds = list(s.seeds)
+    venv = gym.make_vec(env_id, num_envs=int(n_envs), **kwargs)
+    try:
+        env = ExoSB3VecEnv(venv, normalize_actions, agent_hz, residual, controller,
+                           controller_params, info_keys, suite_seeds)
+    except Exception:
+        venv.close()
+        raise
+    env.seed(None if seed is None else int(seed))
+    return env
