@@ -671,7 +671,7 @@ def test_calibrate_command_writes_the_thresholds_it_prints(tmp_path: Path, capsy
     target = tmp_path / "aftc.yaml"
     shutil.copy(shipped_param_path("aftc"), target)
     assert main(["calibrate", "--seeds", "0", "--duration", "1.0", "--margin", "2.0",
-                 "--params", str(target), "--no-progress"]) == 0
+                 "--params", str(target), "--no-progress", "--store"]) == 0
     import ast
 
     printed = ast.literal_eval(capsys.readouterr().out.strip().splitlines()[-1])

@@ -14,12 +14,14 @@ set (``envs/params/aftc.yaml``), with their provenance: key ``fdi_threshold`` fo
 noise-free card, ``fdi_threshold_noisy`` for a card with torque noise or model
 uncertainty (the AFTC picks the set matching its env's card, ``fdi_condition``).
 :func:`calibrate_scenario` does both for a fault-free scenario card of ExoFault-v0;
-from a shell: ``exo-gym calibrate --scenario nominal --seeds 0 1 2``.
+from a shell: ``exo-gym calibrate --scenario nominal --seeds 0 1 2`` prints them,
+``--store`` also writes them.
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
@@ -340,8 +342,15 @@ def is_noisy_scenario(env: Any) -> bool | None:
     return is_noisy_card(card)
 
 
+CALIBRATED_POLICIES: tuple[str, ...] = ("aftc",)
+"""Policies whose fault detector ``exo-gym calibrate`` calibrates (``--policy``)."""
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Register ``exo-gym calibrate`` options."""
+    parser.add_argument("--policy", default="aftc",
+                        help="the policy whose fault detector is calibrated: aftc (default; "
+                             "aftc_oracle reads the same thresholds)")
     parser.add_argument("--scenario", default="nominal",
                         help="fault-free scenario card (default nominal)")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2],
@@ -352,22 +361,56 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="residuals before this time (s) are ignored (default 0.5)")
     parser.add_argument("--duration", type=float, default=None,
                         help="episode length in s (default: the card's)")
-    parser.add_argument("--no-store", action="store_true", help="print only")
+    store = parser.add_mutually_exclusive_group()
+    store.add_argument("--store", action="store_true",
+                       help="write the thresholds into the AFTC parameter file (--params); "
+                            "without it they are only printed")
+    store.add_argument("--no-store", action="store_true",
+                       help="print only: the default (accepted for existing scripts)")
     parser.add_argument("--env-id", default="ExoFault-v0",
                         help="environment (default ExoFault-v0)")
     parser.add_argument("--params", default=None,
-                        help="AFTC parameter file to calibrate and write (default the "
-                             "shipped set of the env's ground: envs/params/aftc.yaml, or "
-                             "envs/params/contact/aftc.yaml for ExoFaultContact-v0)")
+                        help="AFTC parameter file to calibrate (and, with --store, write; "
+                             "default the shipped set of the env's ground: "
+                             "envs/params/aftc.yaml, or envs/params/contact/aftc.yaml for "
+                             "ExoFaultContact-v0)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
+def check_policy_name(policy: str) -> None:
+    """Raise a one-line ValueError unless ``policy`` has a detector calibrate can set.
+
+    Parameters
+    ----------
+    policy : str
+        The ``--policy`` of ``exo-gym calibrate``.
+    """
+    if policy in CALIBRATED_POLICIES:
+        return
+    if policy == "aftc_oracle":
+        raise ValueError("--policy aftc_oracle reads the thresholds of aftc's parameter set "
+                         "(envs/params/aftc.yaml): calibrate --policy aftc")
+    raise ValueError(f"--policy {policy!r} has no AFTC fault detector to calibrate; calibrate "
+                     f"applies to {', '.join(CALIBRATED_POLICIES)} (its fdi_threshold)")
+
+
 def run(args: argparse.Namespace) -> int:
-    """Run ``exo-gym calibrate``: print the thresholds (N m per joint), store them."""
-    result = calibrate_scenario(args.scenario, args.seeds, args.margin, args.warmup_s,
-                                args.duration, store=not args.no_store, env_id=args.env_id,
+    """Run ``exo-gym calibrate``: print the thresholds (N m per joint); store with --store."""
+    check_policy_name(args.policy)
+    seeds = [int(s) for s in args.seeds]
+    if any(s < 0 for s in seeds):
+        raise ValueError(f"--seeds must be ints >= 0, got {seeds}")
+    if args.duration is not None and not args.duration > 0:
+        raise ValueError(f"--duration must be > 0 s, got {args.duration!r}")
+    if args.params is not None and not Path(args.params).is_file():
+        raise ValueError(f"--params {args.params!r}: file not found")
+    result = calibrate_scenario(args.scenario, seeds, args.margin, args.warmup_s,
+                                args.duration, store=bool(args.store), env_id=args.env_id,
                                 params_path=args.params, progress=not args.no_progress)
     print(dict(zip(JOINT_NAMES, np.round(result, 3).tolist(), strict=True)))
+    if not args.store:
+        print("not stored (pass --store to write them into the AFTC parameter file)",
+              file=sys.stderr)
     return 0
 
 
