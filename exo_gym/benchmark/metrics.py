@@ -24,7 +24,8 @@ name                        unit    formula                                     
                                     margin held for the fall tolerance (50 ms window)
 ``zmp_margin_min_inst_mm``  mm      ``1000 min_k margin`` (instantaneous, spikes too)   higher
 ``zmp_margin_mean_mm``      mm      ``1000 mean_k margin``                              higher
-``zmp_outside_frac``        1       ``mean_k [margin < 0]`` (ZMP metrics: finite rows)  lower
+``zmp_outside_frac``        1       ``mean_k [margin < 0]``                             lower
+``unloaded_frac``           1       ``mean_k [F_z < 0.1 W]``: rows without a ZMP        lower
 ``fell``                    0/1     1 if ``info["fell"]`` ever true, or the episode     lower
                                     failed (diverged or policy error)
 ``time_to_fall_s``          s       first ``t_k`` with ``fell`` or ``diverged`` (the    higher
@@ -43,6 +44,18 @@ name                        unit    formula                                     
 ``fault_est_rmse_nm``       N m     ``sqrt(mean (tau_hat - tau_added)^2)`` over         lower
                                     faulty joints ``j``, rows ``t_k >= t_fj``
 ==========================  ======  ==================================================  =====
+
+ZMP metrics use the loaded rows only: those whose vertical ground reaction ``F_z``
+(``info["grf_z_n"]``, N) is at least :data:`LOAD_SHARE_MIN` (10 %) of the body weight
+``W`` (``meta["body_weight_n"]``, N) and whose margin is finite. The ZMP is
+``x = num / F_z``; as ``F_z`` goes to zero (the body nearly in free fall, a swing of the
+load at heel strike) ``x`` is not a point the foot could roll about and grows without
+bound (hundreds of metres at a newton of ``F_z``). On loaded rows ``|x - x_CoM|`` is at
+most the moment sum over ``0.1 W``, so ``zmp_margin_min_inst_mm`` stays in the metre
+range; the rows below the share count in ``unloaded_frac`` instead. A record without
+``grf_z_n`` or a body weight (an env that reports neither) uses every row with a
+finite margin and gives ``unloaded_frac`` = NaN. The sustained minimum runs over the
+loaded rows in order.
 
 Recovery: with the error norm ``n_k = ||e_k||_2`` (deg) and the band
 ``b = max(RECOVERY_FACTOR * rms_{t_k < t_f}(n), RECOVERY_FLOOR_DEG)`` (the floor alone if
@@ -75,6 +88,9 @@ RECOVERY_FLOOR_DEG: Final[float] = 1.0
 """Absolute floor of the recovery band (deg of error norm)."""
 HF_CUTOFF_HZ: Final[float] = 20.0
 """Cut-off above which torque power counts as chattering."""
+LOAD_SHARE_MIN: Final[float] = 0.10
+"""Share of the body weight the vertical ground reaction must reach for a row's ZMP to
+count (below it the row is unloaded)."""
 
 DIRECTION: Final[dict[str, str]] = {
     "rmse_deg": "lower",
@@ -92,6 +108,7 @@ DIRECTION: Final[dict[str, str]] = {
     "zmp_margin_min_inst_mm": "higher",
     "zmp_margin_mean_mm": "higher",
     "zmp_outside_frac": "lower",
+    "unloaded_frac": "lower",
     "fell": "lower",
     "time_to_fall_s": "higher",
     "diverged": "lower",
@@ -365,7 +382,7 @@ def _metrics_of_rows(d: dict[str, np.ndarray], meta: dict[str, Any],
     cuff = d["cuff_force_n"]
     out["interaction_rms_n"] = _rms(cuff)
     out["interaction_peak_n"] = float(np.max(cuff)) if cuff.size else NAN
-    out.update(zmp_metrics(d, dt))
+    out.update(zmp_metrics(d, dt, meta.get("body_weight_n")))
     fell = np.asarray(d["fell"], dtype=bool)
     out["fell"] = float(fell.any())
     out["time_to_fall_s"] = float(t[np.argmax(fell)]) if fell.any() else NAN
@@ -379,26 +396,35 @@ def _metrics_of_rows(d: dict[str, np.ndarray], meta: dict[str, Any],
     return out
 
 
-def zmp_metrics(d: dict[str, np.ndarray], dt: float) -> dict[str, float]:
-    """ZMP margin metrics of recorded rows.
+def zmp_metrics(d: dict[str, np.ndarray], dt: float,
+                body_weight_n: float | None = None) -> dict[str, float]:
+    """ZMP margin metrics of recorded rows, over the loaded rows (see the module notes).
 
     Parameters
     ----------
     d : dict of str to ndarray
-        Columns; uses ``zmp_margin`` (m, shape (N,)).
+        Columns; uses ``zmp_margin`` (m, shape (N,)) and, if present, ``grf_z_n``
+        (vertical ground reaction, N, shape (N,)).
     dt : float
         Control period (s).
+    body_weight_n : float, optional
+        Body weight (N); with ``grf_z_n`` it gates the rows at :data:`LOAD_SHARE_MIN`.
 
     Returns
     -------
     dict
         ``zmp_margin_min_mm``, ``zmp_margin_min_inst_mm``, ``zmp_margin_mean_mm``,
-        ``zmp_outside_frac``.
+        ``zmp_outside_frac``, ``unloaded_frac``.
     """
-    out: dict[str, float] = {}
+    out: dict[str, float] = {"unloaded_frac": NAN}
     margin = d["zmp_margin"].astype(float)
+    grf = d.get("grf_z_n")
+    if grf is not None and body_weight_n is not None and body_weight_n > 0:
+        loaded = np.asarray(grf, dtype=float) >= LOAD_SHARE_MIN * float(body_weight_n)
+        out["unloaded_frac"] = float(np.mean(~loaded)) if loaded.size else NAN
+        margin = margin[loaded]
     # The env reports no margin (NaN) on a step where the simulation diverged, and
-    # -inf when the foot would lift off.
+    # -inf when the foot would lift off (no vertical reaction: an unloaded row).
     held = sustained_min(margin[~np.isnan(margin)], max(1, round(FALL_TOLERANCE_S / dt)))
     out["zmp_margin_min_mm"] = 1000.0 * held
     margin = margin[np.isfinite(margin)]

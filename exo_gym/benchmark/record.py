@@ -82,7 +82,9 @@ class EpisodeRecord:
     meta : dict
         ``policy``, ``label``, ``scenario``, ``seed``, ``dt`` (s), ``fault_onsets`` (list of
         ``(joint, onset_s, channel, type)``), ``joint_names``, ``uses_ground_truth``,
-        ``observation_structure`` (name -> ``(start, stop)``), ``wall_time_s``.
+        ``observation_structure`` (name -> ``(start, stop)``), ``wall_time_s``,
+        ``terminated``, ``diverged`` (bool), ``policy_error`` (``""`` or the policy's
+        ``"<ExceptionType>: <message>"``), ``body_weight_n`` (N, or None).
     """
 
     data: dict[str, np.ndarray]

@@ -117,7 +117,8 @@ def rollout(
     EpisodeRecord
         Columns of shape ``(n_steps, ...)``; metadata with ``dt`` (s), ``fault_onsets``,
         ``joint_names``, ``seed``, ``uses_ground_truth``, ``terminated``, ``diverged``
-        (bool) and ``policy_error`` (str, ``""`` if none).
+        (bool), ``policy_error`` (str, ``""`` if none) and ``body_weight_n`` (N, the
+        env's ``body_weight_n`` after reset; None if it has none).
     """
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
         raise ValueError(f"seed must be a non-negative int, got {seed!r}")
@@ -130,6 +131,7 @@ def rollout(
     policy.reset(seed=seed)
     onsets = fault_onsets(env)
     unwrapped = env.unwrapped
+    weight = _body_weight(unwrapped)
     recorder = Recorder(_capacity(env))
     diagnostics = getattr(policy, "diagnostics", None) if record_diagnostics else None
     observe = getattr(policy, "observe_info", None)
@@ -177,7 +179,15 @@ def rollout(
                               bool(terminated) or bool(error), time.perf_counter() - start,
                               meta)
     info_meta["policy_error"] = error
+    info_meta["body_weight_n"] = weight
     return _with_failure(recorder.finish(info_meta))
+
+
+def _body_weight(env: Any) -> float | None:
+    """The episode's body weight (N) an env states (``body_weight_n``, read after
+    ``reset``), None if it states none: the reference of the metrics' load share."""
+    w = getattr(env, "body_weight_n", None)
+    return float(w) if w is not None else None
 
 
 def _error_text(exc: BaseException) -> str:
@@ -283,6 +293,7 @@ def rollout_vector(
     base = venv.unwrapped
     copies = list(getattr(base, "envs", ()))
     onsets = [fault_onsets(e) for e in copies] if copies else [[] for _ in range(n)]
+    weights = [_body_weight(e.unwrapped) for e in copies] if copies else [None] * n
     steps = getattr(base, "_n_steps", None)
     capacity = int(np.max(steps)) + 1 if steps is not None else 1024
     recorder = BatchRecorder(n, capacity, getattr(policy, "diagnostics_none_as_nan", ()))
@@ -315,4 +326,5 @@ def rollout_vector(
         out_metas.append(_episode_meta(policy, base, str(getattr(scenario, "name", scenario)),
                                        seeds[i], onsets[i], bool(terminated_at[i]), wall,
                                        metas[i]))
+        out_metas[-1]["body_weight_n"] = weights[i]
     return [_with_failure(r) for r in recorder.finish(lengths, out_metas)]

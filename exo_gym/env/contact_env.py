@@ -179,7 +179,8 @@ class ExoFaultContactEnv(ExoFaultEnv):
         margin = (support_margin(zmp_mb, support) if np.isfinite(zmp_mb) and any(on)
                   else -np.inf)
         return {"zmp": zmp_mb, "zmp_cop": zmp_cop, "support": support,
-                "zmp_margin": margin, "double_support": bool(on[0] and on[1])}
+                "zmp_margin": margin, "double_support": bool(on[0] and on[1]),
+                "grf_z_n": float(ph.foot_force_n.sum())}
 
     def _write_obs(self, q_meas: np.ndarray, t: float) -> None:
         super()._write_obs(q_meas, t)

@@ -90,6 +90,38 @@ def _check_cuff_stability(k: float, b: float, dt: float, k_card: bool, b_card: b
             "values, raise control_hz, or pass interaction=False")
 
 
+def action_array(action: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
+    """``action`` as a float64 array of exactly ``shape``, or a ValueError.
+
+    Parameters
+    ----------
+    action : array_like
+        Joint torques (N m).
+    shape : tuple of int
+        The shape required: ``(7,)`` for one env, ``(n, 7)`` for ``n`` copies.
+    name : str
+        What to call it in the error (``"action"``, ``"actions"``).
+
+    Returns
+    -------
+    ndarray of float64, shape ``shape``
+        A view of ``action`` when it is already float64, else a converted copy.
+
+    Raises
+    ------
+    ValueError
+        For another shape, or a dtype that is not a real number (bool, complex,
+        object, strings); the message says what was given.
+    """
+    a = np.asarray(action)
+    if a.dtype.kind not in "fiu":
+        raise ValueError(f"{name} must be real numbers (int or float dtype, torques in N m), "
+                         f"got dtype {a.dtype} from {type(action).__name__}")
+    if a.shape != shape:
+        raise ValueError(f"{name} must have shape {shape} (torques in N m), got {a.shape}")
+    return a if a.dtype == np.float64 else a.astype(np.float64)
+
+
 class ExoFaultEnv(gym.Env):
     """Pinned-stance exoskeleton gait-tracking environment with injected faults.
 
@@ -268,20 +300,24 @@ class ExoFaultEnv(gym.Env):
         Parameters
         ----------
         action : array_like, shape (7,)
-            Commanded joint torques (N m); values beyond the limits are clipped (and
-            flagged in ``info["saturated"]``); NaN or inf raises ``ValueError``.
+            Commanded joint torques (N m), real numbers (int or float dtype); exactly
+            shape (7,): (1, 7) and (7, 1) are refused, as are bool, complex, object and
+            string dtypes (``ValueError`` saying what was given). Values beyond the
+            limits are clipped (and flagged in ``info["saturated"]``), before any
+            arithmetic on them, so that a huge value cannot overflow; NaN or inf raises
+            ``ValueError`` naming the joint.
         """
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
-        if a.shape != (N_JOINTS,):
-            raise ValueError(f"action must have shape (7,) (torques in N m), got {a.shape}")
-        # One dot product screens for NaN/inf; only an overflow of it needs the full test.
-        if not math.isfinite(a.dot(a)) and not np.isfinite(a).all():
-            bad = [JOINT_NAMES[i] for i in np.flatnonzero(~np.isfinite(a))]
-            raise ValueError(f"action is not finite for joint(s) {bad}: {a}")
+        a = action_array(action, (N_JOINTS,), "action")
         lim = self.torque_limits
-        # np.clip for finite input, without its dispatch overhead.
+        # np.clip, without its dispatch overhead; it passes NaN through, clips inf.
         tau_cmd = np.minimum(np.maximum(a, self._neg_lim), lim)
         saturated = tau_cmd != a
+        # The clipped torques are bounded: one dot product screens them for NaN; an
+        # infinite command is one that saturated.
+        if not math.isfinite(tau_cmd.dot(tau_cmd)) or (saturated.any()
+                                                       and not np.isfinite(a).all()):
+            bad = [JOINT_NAMES[i] for i in np.flatnonzero(~np.isfinite(a))]
+            raise ValueError(f"action is not finite for joint(s) {bad}: {a}")
         dt = self.dt
         t = self._k * dt
         ph = self.physics
@@ -346,11 +382,20 @@ class ExoFaultEnv(gym.Env):
         # the foot lifts off, which is a loss of balance like a ZMP outside the support.
         margin = support_margin(zmp_mb, support) if math.isfinite(zmp_mb) else -math.inf
         return {"zmp": zmp_mb, "zmp_cop": zmp_cop, "support": support,
-                "zmp_margin": margin, "double_support": double}
+                "zmp_margin": margin, "double_support": double,
+                "grf_z_n": self.physics.vertical_reaction()}
 
     _NO_ZMP: ClassVar[dict[str, Any]] = {"zmp": np.nan, "zmp_cop": np.nan,
                                          "support": (np.nan, np.nan), "zmp_margin": np.nan,
-                                         "double_support": True}
+                                         "double_support": True, "grf_z_n": np.nan}
+
+    @property
+    def body_weight_n(self) -> float:
+        """Weight (N) of the simulated body (wearer and exoskeleton) of this episode's
+        plant: its total mass times gravity; ``info["grf_z_n"]`` is in its units."""
+        m = self.physics.model
+        # fsum: the same bits whichever foot the model is rooted at (its body order).
+        return math.fsum(m.body_mass.tolist()) * -float(m.opt.gravity[2])
 
     def _info(self, tau_cmd: np.ndarray, tau_del: np.ndarray, saturated: np.ndarray, *,
               switched: bool, diverged: bool, reward_terms: dict[str, float]) -> dict[str, Any]:

@@ -178,6 +178,12 @@ class PinnedPhysics:
         z = self._b.zmp
         return z.multibody(), z.cop()
 
+    def vertical_reaction(self) -> float:
+        """Vertical ground reaction on the stance foot (N), the ``f_z`` of
+        :func:`exo_gym.env.zmp.zmp_cop` (``cfrc_int`` of the root body), at the instant
+        :meth:`zmp` reads."""
+        return float(self._b.wrench[5])
+
     def com(self) -> np.ndarray:
         """Whole-body CoM (x, z) in m."""
         return self._b.com_xz.copy()
@@ -215,6 +221,7 @@ class _Bound:
         self.site_xpos = data.site_xpos
         self.com_xz = data.subtree_com[chain.root_body][::2]
         self.zmp = zmp_mod.ZmpReader(chain, data)
+        self.wrench = data.cfrc_int[chain.root_body]
         sid = chain.site_id
         st, sw = ("r", "l") if chain.stance == "right" else ("l", "r")
         self.stance_heel, self.stance_toe = sid[f"heel_{st}"], sid[f"toe_{st}"]

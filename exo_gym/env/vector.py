@@ -38,7 +38,7 @@ from gymnasium.vector.utils import batch_space
 
 from exo_gym.env.batch import PhysicsBatch
 from exo_gym.env.config import make_config
-from exo_gym.env.exo_env import OBS_SIZE, OBSERVATION_STRUCTURE, ExoFaultEnv
+from exo_gym.env.exo_env import OBS_SIZE, OBSERVATION_STRUCTURE, ExoFaultEnv, action_array
 from exo_gym.env.zmp import zmp_many
 from exo_gym.faults.engine import NO_FAULT_TYPES
 from exo_gym.joints import JOINT_NAMES, N_JOINTS, SIDES
@@ -212,7 +212,8 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
         # The last step's ZMP quantities, reported again by a step that diverges.
         self._lz = {"zmp": np.full(n, np.nan), "cop": np.full(n, np.nan),
                     "margin": np.full(n, np.nan), "double": np.ones(n, dtype=bool),
-                    "lo": np.full(n, np.nan), "hi": np.full(n, np.nan)}
+                    "lo": np.full(n, np.nan), "hi": np.full(n, np.nan),
+                    "grf": np.full(n, np.nan)}
         self._autoreset = np.zeros(n, dtype=bool)
         self._everyone = np.ones(n, dtype=bool)  # the stepping mask when no copy resets
         self._everyone.flags.writeable = False
@@ -285,7 +286,7 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
         self._force_n[i] = env.cuffs.force_n
         self._exact[i] = env._intent is None or env._intent.exact
         for key, v in (("zmp", np.nan), ("cop", np.nan), ("margin", np.nan),
-                       ("double", True), ("lo", np.nan), ("hi", np.nan)):
+                       ("double", True), ("lo", np.nan), ("hi", np.nan), ("grf", np.nan)):
             self._lz[key][i] = v
 
     # ------------------------------------------------------------------ step
@@ -296,8 +297,10 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
         Parameters
         ----------
         actions : array_like, shape (num_envs, 7)
-            Commanded joint torques (N m) per copy; non-finite values raise
-            ``ValueError`` (naming the copy and joints) in the copies that step.
+            Commanded joint torques (N m) per copy: exactly that shape and a real
+            numeric dtype (else ``ValueError``), as the single env's action; clipped to
+            the limits before any arithmetic; non-finite values raise ``ValueError``
+            (naming the copy and joints) in the copies that step.
 
         Returns
         -------
@@ -311,15 +314,16 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
         # takes short paths: whole-array writes instead of masked ones, scalars of the
         # reference broadcast instead of rows of it. The values are the same either way.
         n = self.num_envs
-        a = np.asarray(actions, dtype=np.float64)
-        if a.shape != (n, N_JOINTS):
-            raise ValueError(f"actions must have shape ({n}, 7) (torques in N m), got {a.shape}")
+        a = action_array(actions, (n, N_JOINTS), "actions")
         resetting = self._autoreset
         any_reset = bool(resetting.any())
         stepping = ~resetting if any_reset else self._everyone
-        flat = a.ravel()
-        # One dot product screens for NaN/inf, as in the single env.
-        if not math.isfinite(flat.dot(flat)):
+        # Clipped first (no arithmetic on a huge command), then one dot product of the
+        # bounded torques screens for NaN; an infinite command is one that saturated.
+        tau_cmd = np.minimum(np.maximum(a, self._neg_lim_n), self._lim_n)
+        saturated = tau_cmd != a
+        flat = tau_cmd.ravel()
+        if not math.isfinite(flat.dot(flat)) or (saturated.any() and not np.isfinite(a).all()):
             bad = ~np.isfinite(a) & stepping[:, None]
             if bad.any():
                 i = int(np.flatnonzero(bad.any(axis=1))[0])
@@ -327,8 +331,6 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
                 raise ValueError(f"action of env {i} is not finite for joint(s) {bad_j}: {a[i]}")
         live = np.flatnonzero(stepping) if any_reset else self._rows
         dt = self.dt
-        tau_cmd = np.minimum(np.maximum(a, self._neg_lim_n), self._lim_n)
-        saturated = tau_cmd != a
         k = self._k
         t = k * dt
         S = self._stance
@@ -393,6 +395,7 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
         ok = healthy & ~failed if failed.any() else healthy
         zmp, cop = pick.of(banks, lambda bank, b: bank.zmp(self._mass[b].T, self._iy[b].T),
                            pair=True)
+        grf = pick.of(banks, lambda bank, b: bank.vertical_reaction())
         # ---- per distinct time: double support (at t), stance, phase, reference (at t_new)
         ref = self.reference
         if len(groups) == 1:
@@ -502,7 +505,7 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
         lz = self._lz
         double_n = np.full(n, double) if np.ndim(double) == 0 else double
         zmp_info = {"zmp": zmp, "cop": cop, "margin": margin, "double": double_n,
-                    "lo": lo, "hi": hi}
+                    "lo": lo, "hi": hi, "grf": grf}
         q_ref = new_obs[:, _QR].copy()
         dq_ref = new_obs[:, _DQR].copy()
         if all_good:
@@ -532,7 +535,7 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
             "diverged": ~ok, "fault": fault,
             "zmp": zmp, "zmp_cop": cop,
             "support": _objects(zip(lo.tolist(), hi.tolist(), strict=True), n),
-            "zmp_margin": margin, "double_support": double_n,
+            "zmp_margin": margin, "double_support": double_n, "grf_z_n": grf,
             **{f"reward_{k}": terms[k] for k in names},
         })
         obs = self._obs.copy()
@@ -674,6 +677,11 @@ class _Bank:
         return zmp_many(out["xipos"][:, 1:], out["cvel"][:, 1:], out["cacc"][:, 1:],
                         sc[:, self.root], mass, inertia_y, out["cfrc_int"][:, self.root],
                         sc[:, self.root_cop])
+
+    def vertical_reaction(self) -> np.ndarray:
+        """Vertical ground reaction (N) on every row's stance foot, as
+        :meth:`~exo_gym.env.physics.PinnedPhysics.vertical_reaction` gives it (a new array)."""
+        return self.batch.out["cfrc_int"][:, self.root, 5].copy()
 
     def support(self, double: np.ndarray | bool) -> tuple[np.ndarray, np.ndarray]:
         """Support interval (m) of every row (new arrays): stance foot, or both feet where
