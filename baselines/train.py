@@ -1,4 +1,4 @@
-"""Train SAC, PPO or TD3 on ExoFault-v0 from zoo-style hyperparameters; resumable.
+"""Train SAC, PPO or TD3 on ExoFault-v0 from the hyperparameter files; resumable.
 
     python baselines/train.py --algo ppo --key ExoFault-v0-residual --name ppo_residual --seed 0
 

@@ -1,4 +1,5 @@
-# PPO hyperparameters for ExoFault-v0 (zoo style: one entry per env id or variant).
+# PPO hyperparameters for ExoFault-v0, read by baselines/train.py: one entry per env id or
+# variant, plain values only (rl_zoo3 reads its own format: rl_zoo3/*.yml).
 # Reserved keys (task and wrappers): n_timesteps (agent steps), policy, agent_hz, residual,
 # normalize (VecNormalize), env_kwargs, suite, n_envs; all others are PPO arguments.
 ExoFault-v0:

@@ -1,4 +1,5 @@
-# TD3 hyperparameters for ExoFault-v0 (zoo style: one entry per env id or variant).
+# TD3 hyperparameters for ExoFault-v0, read by baselines/train.py: one entry per env id or
+# variant, plain values only (rl_zoo3 reads its own format: rl_zoo3/*.yml).
 # Reserved keys (task and wrappers): n_timesteps (agent steps), policy, agent_hz, residual,
 # normalize (VecNormalize), env_kwargs, suite, n_envs; all others are TD3 arguments
 # (action_noise as {type: normal | ornstein_uhlenbeck, sigma}).

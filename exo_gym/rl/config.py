@@ -1,4 +1,4 @@
-"""Zoo-style hyperparameter files and the agent specification they describe.
+"""Hyperparameter files (plain values) and the agent specification they describe.
 
 A file (``baselines/hyperparams/<algo>.yml``) maps a key (the env id, or a variant such
 as ``ExoFault-v0-residual``) to plain values; no code in strings. Reserved keys describe

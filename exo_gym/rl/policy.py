@@ -5,7 +5,7 @@ An agent directory (``baselines/agents/<name>/``) holds (see :mod:`exo_gym.rl.ag
     policy.pt          the policy network's weights (a torch state dict)
     agent.json         how to rebuild the network (algorithm, policy class, arguments)
     obs_norm.json      observation normalisation statistics (absent: none)
-    config.yml         the exact hyperparameter entry (zoo style) it was trained with
+    config.yml         the exact hyperparameter entry it was trained with
     training.json      algorithm, key, seed, budget, command, versions, evaluation
 
 None of it is unpickled. A directory holding an SB3 ``model.zip`` instead (a training
