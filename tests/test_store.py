@@ -171,3 +171,35 @@ def test_a_trace_path_through_a_symlink_out_of_the_store_is_refused(tmp_path: Pa
     # Inside the store, a missing file is simply no trace.
     (store / "traces").unlink()
     assert load_trace(store, {"trace": "traces/missing.npz"}) is None
+
+
+def test_a_resume_that_repairs_the_store_says_so_one_line_per_repair(
+        tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    fill(tmp_path, 4)
+    path = tmp_path / RESULTS_FILE
+    lines = path.read_text().splitlines(keepends=True)
+    tampered = json.loads(lines[1])
+    tampered["rmse_deg"] = 0.0  # a better number, written by hand
+    lines[1] = json.dumps(tampered, sort_keys=True, separators=(",", ":")) + "\n"
+    torn = lines[3][: len(lines[3]) // 2]  # kill -9 mid-write
+    path.write_text("".join([lines[0], lines[1], lines[2], lines[0], torn]))
+    with caplog.at_level("WARNING", logger="exo_gym.benchmark.store"), ResultStore(tmp_path):
+        pass
+    said = [r.getMessage() for r in caplog.records if r.name == "exo_gym.benchmark.store"]
+    assert len(said) == 3, said
+    assert all(str(path) in m and "repaired" in m for m in said)
+    assert "line 2: checksum mismatch" in said[0] and key(1).id in said[0]
+    assert "line 4: duplicate" in said[1] and key(0).id in said[1]
+    assert "line 5: torn" in said[2]
+    # Repaired: a second open has nothing to say.
+    caplog.clear()
+    with caplog.at_level("WARNING", logger="exo_gym.benchmark.store"), ResultStore(tmp_path):
+        pass
+    assert not caplog.records
+
+
+def test_an_intact_store_opens_silently(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    fill(tmp_path, 2)
+    with caplog.at_level("DEBUG", logger="exo_gym.benchmark.store"), ResultStore(tmp_path):
+        pass
+    assert not caplog.records

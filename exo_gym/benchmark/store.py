@@ -15,7 +15,10 @@ Layout of ``DIR``:
 A kill mid-write leaves at most one torn last line; it fails its checksum, is treated as
 not done (so the episode is redone), and the file is rewritten atomically without it
 when the next writer opens the store. Duplicate keys cannot arise from a rerun (done
-keys are skipped); if ever present, the first valid line wins.
+keys are skipped); if ever present, the first valid line wins. Every repair is said, one
+warning per dropped line on the ``exo_gym.benchmark.store`` logger (stderr unless
+logging is configured otherwise): its line number, why (torn or not JSON, checksum
+mismatch, duplicate key) and its key when it can be read.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ import fcntl
 import hashlib
 import io
 import json
+import logging
 import math
 import os
 from collections.abc import Mapping
@@ -36,6 +40,7 @@ from exo_gym.benchmark.metrics import METRIC_NAMES
 from exo_gym.benchmark.spec import EpisodeKey
 
 RESULTS_FILE = "episodes.jsonl"
+LOG = logging.getLogger(__name__)
 TRACE_DIR = "traces"
 KEY_FIELDS: tuple[str, ...] = (
     "policy", "param_hash", "scenario", "scenario_hash", "seed", "code_version", "env_hash",
@@ -70,18 +75,27 @@ def encode_line(body: Mapping[str, Any]) -> str:
 
 def decode_line(line: str) -> dict[str, Any] | None:
     """The record of a store line, or None if it is torn, malformed or fails its checksum."""
+    rec, _ = _decode(line)
+    return rec
+
+
+def _decode(line: str) -> tuple[dict[str, Any] | None, str]:
+    """The record of a line, or None and why not."""
     try:
         obj = json.loads(line)
     except (json.JSONDecodeError, UnicodeDecodeError):
-        return None
+        return None, "torn or not JSON (its episode is run again)"
     if not isinstance(obj, dict) or "checksum" not in obj or "key_id" not in obj:
-        return None
+        return None, "not a record (no checksum or key_id)"
     check = obj.pop("checksum")
-    return obj if check == _checksum(obj) else None
+    if check != _checksum(obj):
+        return None, (f"checksum mismatch (changed after it was written), key "
+                      f"{obj['key_id']} (its episode is run again)")
+    return obj, ""
 
 
-def read_records(out_dir: str | Path) -> tuple[dict[str, dict[str, Any]], int]:
-    """Valid records of a store and the number of bad lines.
+def read_store(out_dir: str | Path) -> tuple[dict[str, dict[str, Any]], list[str]]:
+    """Valid records of a store and what is wrong with each bad line.
 
     Parameters
     ----------
@@ -92,24 +106,41 @@ def read_records(out_dir: str | Path) -> tuple[dict[str, dict[str, Any]], int]:
     -------
     records : dict of str to dict
         ``key_id`` -> record (first valid line per key).
-    n_bad : int
-        Torn, corrupt or duplicate lines.
+    problems : list of str
+        One line per torn, corrupt, tampered or duplicate line: ``"line N: why"``.
     """
     path = Path(out_dir) / RESULTS_FILE
     if not path.is_file():
-        return {}, 0
+        return {}, []
     raw = path.read_bytes()
     records: dict[str, dict[str, Any]] = {}
-    bad = 0
-    for line in raw.decode("utf-8", errors="replace").splitlines():
+    problems: list[str] = []
+    for number, line in enumerate(raw.decode("utf-8", errors="replace").splitlines(), 1):
         if not line.strip():
             continue
-        rec = decode_line(line)
-        if rec is None or rec["key_id"] in records:
-            bad += 1
+        rec, why = _decode(line)
+        if rec is not None and rec["key_id"] in records:
+            why = f"duplicate of an earlier line of key {rec['key_id']} (the first is kept)"
+        if why:
+            problems.append(f"line {number}: {why}")
             continue
+        assert rec is not None
         records[rec["key_id"]] = rec
-    return records, bad
+    return records, problems
+
+
+def read_records(out_dir: str | Path) -> tuple[dict[str, dict[str, Any]], int]:
+    """Valid records of a store and the number of bad lines (see :func:`read_store`).
+
+    Returns
+    -------
+    records : dict of str to dict
+        ``key_id`` -> record (first valid line per key).
+    n_bad : int
+        Torn, corrupt, tampered or duplicate lines.
+    """
+    records, problems = read_store(out_dir)
+    return records, len(problems)
 
 
 def _atomic_write(path: Path, data: bytes) -> None:
@@ -144,12 +175,17 @@ class ResultStore:
         except BlockingIOError:
             self._lock.close()
             raise RuntimeError(f"another sweep is writing to {str(self.dir)!r}") from None
-        self.records, n_bad = read_records(self.dir)
-        self.n_repaired = n_bad
+        self.records, problems = read_store(self.dir)
+        self.n_repaired = len(problems)
         path = self.dir / RESULTS_FILE
         # A line cut just before its newline is valid but must not swallow the next one.
         unterminated = path.is_file() and not path.read_bytes().endswith(b"\n")
-        if n_bad or (unterminated and path.stat().st_size):
+        if problems or (unterminated and path.stat().st_size):
+            for problem in problems:
+                LOG.warning("repaired store %s: %s: line dropped", path, problem)
+            if unterminated and not problems:
+                LOG.warning("repaired store %s: last line had no newline: rewritten with one",
+                            path)
             text = "".join(encode_line(r) for r in self.records.values())
             _atomic_write(self.dir / RESULTS_FILE, text.encode())
         self._fh = (self.dir / RESULTS_FILE).open("a", encoding="utf-8")

@@ -17,6 +17,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import functools
 import multiprocessing as mp
+import os
 import sys
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -25,6 +26,7 @@ from typing import Any
 
 from exo_gym.benchmark.episode import DEFAULT_ENV_ID, batchable, execute, execute_batch
 from exo_gym.benchmark.identity import resolve_policies
+from exo_gym.benchmark.lifeline import DRIVER_ENV, driver_token, guard_worker
 from exo_gym.benchmark.spec import (
     DEFAULT_BATCH,
     MAX_BATCH,
@@ -37,9 +39,10 @@ from exo_gym.benchmark.store import ResultStore, load_results
 
 EXECUTORS = ("local", "ray")
 
-WORKER_PRELOAD: tuple[str, ...] = ("exo_gym.benchmark.episode", "exo_gym.env.exo_env",
-                                   "exo_gym.controllers")
-"""Modules the forkserver imports once, so that every local worker starts with them."""
+WORKER_PRELOAD: tuple[str, ...] = ("exo_gym.benchmark.lifeline", "exo_gym.benchmark.episode",
+                                   "exo_gym.env.exo_env", "exo_gym.controllers")
+"""Modules the forkserver imports once, so that every local worker starts with them
+(:mod:`~exo_gym.benchmark.lifeline` first: the forkserver ends with the driver)."""
 
 
 @dataclass(frozen=True)
@@ -291,6 +294,9 @@ def _record_extra(task: Task, result: Mapping[str, Any]) -> dict[str, Any]:
         "n_steps": int(meta["n_steps"]),
         "dt": float(meta["dt"]),
         "fault_onsets": meta["fault_onsets"],
+        # The message of a policy that raised mid-episode (the record's policy_error),
+        # stored only when there is one: a line of an episode that ran is unchanged.
+        **({"error": str(meta["policy_error"])} if meta.get("policy_error") else {}),
     }
 
 
@@ -307,9 +313,12 @@ def _driver_designs() -> list[Any]:
     return design.cached_designs() if design is not None else []
 
 
-def _init_worker(designs: list[Any], entries: Sequence[Any] = ()) -> None:
+def _init_worker(designs: list[Any], entries: Sequence[Any] = (), driver: str = "") -> None:
     """Start a local worker with the driver's gait designs (each costs ~1 s to compute)
-    and the policies registered in the driver (:func:`exo_gym.controllers.register`)."""
+    and the policies registered in the driver (:func:`exo_gym.controllers.register`),
+    tied to the driver's life (:func:`exo_gym.benchmark.lifeline.guard_worker`)."""
+    if driver:
+        guard_worker(driver)
     if designs:
         from exo_gym.gait.design import seed_designs
 
@@ -328,15 +337,19 @@ def local_pool(workers: int) -> cf.ProcessPoolExecutor:
     :data:`WORKER_PRELOAD` modules imported once in the server, and every worker started
     with the gait designs the driver has already computed. :func:`run_sweep` builds one
     per call for ``workers > 1``; pass one as ``executor`` to share it (and its
-    start-up) between sweeps.
+    start-up) between sweeps. The workers, the forkserver and with them the resource
+    tracker end within a second of the driver's death, however it dies
+    (:mod:`~exo_gym.benchmark.lifeline`).
     """
     if not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers must be an int >= 1, got {workers!r}")
+    token = driver_token()
+    os.environ[DRIVER_ENV] = token  # read by the forkserver when it starts
     ctx = mp.get_context("forkserver")
     ctx.set_forkserver_preload(list(WORKER_PRELOAD))
     return cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
                                   initializer=_init_worker,
-                                  initargs=(_driver_designs(), _user_entries()))
+                                  initargs=(_driver_designs(), _user_entries(), token))
 
 
 def _user_entries() -> list[Any]:
