@@ -628,6 +628,85 @@ def _standing(res: dict[str, Any]) -> str:
             "that many single envs and single controllers (tested). What limits each:")
 
 
+def measure_ppo_vec_speed(n_envs: int = 16, timesteps: int = 4096, agent_hz: float | None = 100.0,
+                          repeats: int = 1, **env_kwargs: Any) -> dict[str, Any]:
+    """PPO agent steps per second on :func:`exo_gym.rl.make_sb3_vec_env` against SB3's
+    ``make_vec_env`` with ``n_envs`` single envs, same settings, in one run.
+
+    Both train the same PPO (``n_steps = 128`` per env, batch 256, 2 epochs, seed 0, one
+    torch thread, CPU) on the same task: unit actions mapped to the torque limits, each
+    held for ``1 / (dt * agent_hz)`` env steps, episode statistics by SB3's monitors.
+    The two are timed in turn, ``repeats`` times each (median reported).
+
+    Parameters
+    ----------
+    n_envs : int
+        Copies (>= 1).
+    timesteps : int
+        Agent steps of each ``learn`` (>= 128 * n_envs, one rollout).
+    agent_hz : float or None
+        Agent rate (Hz); None: the env's.
+    repeats : int
+        Timed runs of each side (>= 1).
+    **env_kwargs
+        ``gym.make`` arguments of the env (default: ``duration=10.0``).
+
+    Returns
+    -------
+    dict
+        ``vec_steps_per_s``, ``dummy_steps_per_s``, ``ratio``, and the settings.
+    """
+    if (isinstance(n_envs, bool) or not isinstance(n_envs, int) or n_envs < 1
+            or timesteps < 128 * n_envs or repeats < 1):
+        raise ValueError(f"n_envs >= 1, timesteps >= 128 * n_envs and repeats >= 1 required, "
+                         f"got n_envs={n_envs!r}, timesteps={timesteps!r}, repeats={repeats!r}")
+    import gymnasium as gym
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from exo_gym.rl import make_sb3_vec_env
+    from exo_gym.rl.wrappers import make_agent_env
+
+    torch.set_num_threads(1)
+    kwargs = {"duration": 10.0, **env_kwargs}
+
+    def fast() -> Any:
+        return VecMonitor(make_sb3_vec_env("ExoFault-v0", n_envs, seed=0, agent_hz=agent_hz,
+                                           **kwargs))
+
+    def dummy() -> Any:
+        return make_vec_env(lambda: make_agent_env(
+            gym.make("ExoFault-v0", disable_env_checker=True, **kwargs), agent_hz),
+            n_envs=n_envs, seed=0)
+
+    rates: dict[str, list[float]] = {"vec": [], "dummy": []}
+    for _ in range(repeats):
+        for name, build in (("vec", fast), ("dummy", dummy)):
+            venv = build()
+            model = PPO("MlpPolicy", venv, n_steps=128, batch_size=256, n_epochs=2, seed=0,
+                        device="cpu", verbose=0)
+            t0 = time.perf_counter()
+            model.learn(total_timesteps=timesteps)
+            rates[name].append(model.num_timesteps / (time.perf_counter() - t0))
+            venv.close()
+    vec, dum = statistics.median(rates["vec"]), statistics.median(rates["dummy"])
+    return {"vec_steps_per_s": vec, "dummy_steps_per_s": dum, "ratio": vec / dum,
+            "n_envs": n_envs, "timesteps": timesteps, "agent_hz": agent_hz, "repeats": repeats}
+
+
+def ppo_vec_row(r: dict[str, Any]) -> str:
+    """perf.md's line for :func:`measure_ppo_vec_speed`."""
+    hz = "the env's rate" if r["agent_hz"] is None else f"{r['agent_hz']:g} Hz"
+    return (f"* PPO on `rl.make_sb3_vec_env` ({r['n_envs']} copies of the batched vector env) "
+            f"trains at {r['vec_steps_per_s']:,.0f} agent steps/s against "
+            f"{r['dummy_steps_per_s']:,.0f} on SB3's `make_vec_env` with {r['n_envs']} single "
+            f"envs, same settings, in one run: {r['ratio']:.2f}x (goal 3x; agent at {hz}, "
+            f"{r['timesteps']} agent steps per timed `learn`, rollouts and gradient updates "
+            "included).")
+
+
 def to_markdown(res: dict[str, Any], command: str) -> str:
     """Render a measurement as the text of ``perf.md``."""
     r, mach = res["ratio"], res["machine"]
@@ -794,6 +873,8 @@ def to_markdown(res: dict[str, Any], command: str) -> str:
         "`local_pool` as `executor` to share it), is reported apart above.",
         "",
     ]
+    if "ppo_vec" in res:
+        lines.insert(-1, ppo_vec_row(res["ppo_vec"]))
     return "\n".join(lines)
 
 
@@ -805,6 +886,10 @@ def run(args: argparse.Namespace) -> int:
                   vec_envs=args.vec_envs)
     if not args.no_quick:
         res["quick_s"], res["quick_policies"] = time_quick_leaderboard()
+    import importlib.util
+
+    if importlib.util.find_spec("stable_baselines3") is not None:
+        res["ppo_vec"] = measure_ppo_vec_speed()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     text = to_markdown(res, "exo-gym " + " ".join(sys.argv[1:]))

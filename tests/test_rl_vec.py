@@ -133,3 +133,14 @@ def test_suite_copies_and_seeds_stay_in_the_suite() -> None:
     with pytest.raises(ValueError, match="leaderboard"):
         make_sb3_vec_env("ExoFault-v0", 2, suite={"name": "bad", "scenarios": ["nominal"],
                                                   "seeds": [100000]})
+
+
+def test_ppo_speed_measurement_times_both_sides() -> None:
+    from exo_gym.perf import measure_ppo_vec_speed, ppo_vec_row
+
+    r = measure_ppo_vec_speed(n_envs=2, timesteps=256, agent_hz=100.0, duration=0.1)
+    assert r["vec_steps_per_s"] > 0 and r["dummy_steps_per_s"] > 0
+    assert r["ratio"] == r["vec_steps_per_s"] / r["dummy_steps_per_s"]
+    assert "2 copies" in ppo_vec_row(r) and "make_vec_env" in ppo_vec_row(r)
+    with pytest.raises(ValueError, match="timesteps"):
+        measure_ppo_vec_speed(n_envs=2, timesteps=100)

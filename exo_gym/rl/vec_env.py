@@ -154,26 +154,33 @@ class ExoSB3VecEnv(_VecEnvBase):  # type: ignore[misc,valid-type]
         taken = np.zeros(n, dtype=np.int64)
         term = np.zeros(n, dtype=bool)
         trunc = np.zeros(n, dtype=bool)
-        last_obs = self._obs.copy()
-        kept: dict[str, list[Any]] = {key: [None] * n for key in self.info_keys}
+        kept: dict[str, np.ndarray] = {}
         rng_state: dict[int, Any] = {}
-        obs = self._obs
+        obs = last_obs = self._obs
+        corr = self.torque_map.scale * np.clip(a, -1.0, 1.0) if self.unit else a
         for _ in range(self.k):
-            tau = self._torque(a, obs)
-            if not running.all():
+            everyone = bool(running.all())
+            tau = self._torque(corr, obs)
+            if not everyone:
                 tau[~running] = 0.0
             obs, reward, terminated, truncated, info = self.venv.step(tau)
             if self.controller is not None and hasattr(self.controller, "observe_info"):
                 self.controller.observe_info(info)
-            rows = np.flatnonzero(running)
-            total[rows] += reward[rows]
-            taken[rows] += 1
-            last_obs[rows] = obs[rows]
-            for key in self.info_keys:
-                if key in info:
-                    values = info[key]
-                    for i in rows.tolist():
-                        kept[key][i] = values[i]
+            if everyone:  # the common case: whole arrays
+                total += reward
+                taken += 1
+                last_obs = obs
+                for key in self.info_keys:
+                    if key in info:
+                        kept[key] = np.array(info[key])
+            else:
+                total[running] += reward[running]
+                taken[running] += 1
+                last_obs = last_obs.copy()
+                last_obs[running] = obs[running]
+                for key in self.info_keys:
+                    if key in info:
+                        kept[key][running] = info[key][running]
             ended = running & (terminated | truncated)
             if ended.any():
                 term |= ended & terminated
@@ -184,16 +191,16 @@ class ExoSB3VecEnv(_VecEnvBase):  # type: ignore[misc,valid-type]
                 if not running.any():
                     break
         done = term | trunc
-        new_obs = np.array(obs)
-        new_obs[running] = last_obs[running]
-        infos: list[dict[str, Any]] = [{} for _ in range(n)]
+        new_obs = np.array(last_obs)
+        columns = [(key, kept[key].tolist()) for key in self.info_keys if key in kept]
+        steps, cut = taken.tolist(), (trunc & ~term).tolist()
+        infos: list[dict[str, Any]] = []
         for i in range(n):
-            for key in self.info_keys:
-                if kept[key][i] is not None:
-                    infos[i][key] = kept[key][i]
+            row = {key: values[i] for key, values in columns}
             if self.k > 1:
-                infos[i]["hold_steps"] = int(taken[i])
-            infos[i]["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
+                row["hold_steps"] = steps[i]
+            row["TimeLimit.truncated"] = cut[i]
+            infos.append(row)
         if done.any():
             new_obs = self._reset_done(done, rng_state, last_obs, new_obs, infos)
         self._obs = new_obs
@@ -219,13 +226,11 @@ class ExoSB3VecEnv(_VecEnvBase):  # type: ignore[misc,valid-type]
         out[done] = obs[done]
         return out
 
-    def _torque(self, a: np.ndarray, obs: np.ndarray) -> np.ndarray:
-        """Env torques (N m, (n, 7)) for the agents' actions, as the single wrappers."""
-        if not self.unit:
-            return a.copy()
-        corr = self.torque_map.scale * np.clip(a, -1.0, 1.0)
+    def _torque(self, corr: np.ndarray, obs: np.ndarray) -> np.ndarray:
+        """Env torques (N m, (n, 7)) for the agents' part ``corr`` (unit actions already
+        mapped by the torque map, or raw torques), as the single wrappers."""
         if self.controller is None:
-            return corr
+            return corr.copy()
         base, _ = self.controller.predict(obs)
         lim = self.torque_map.limits
         return np.clip(base + corr, -lim, lim)
