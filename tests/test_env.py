@@ -73,7 +73,7 @@ def test_gymnasium_and_sb3_check_env() -> None:
 
 @pytest.mark.parametrize(("kwargs", "match"), [
     ({"bogus": 1}, "bogus"),
-    ({"stride_time": 5.0}, r"stride_time must be in \[1, 1.6\]"),
+    ({"stride_time": 5.0}, r"stride_time must be a number in \[1, 1.6\]"),
     ({"control_hz": 1000.0, "physics_hz": 1500.0}, "whole number"),
     ({"ground": "ice"}, "ground"),
     ({"friction": "yes"}, "friction"),

@@ -8,11 +8,17 @@ with an error that names the argument and what is allowed.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any
 
+import numpy as np
+
+from exo_gym.faults._validate import NumberSchema
 from exo_gym.faults.ranges import ENV_RANGES
+from exo_gym.gait.waist import WaistProfile
+from exo_gym.joints import JOINT_NAMES
 from exo_gym.model.anthropometry import Subject
 
 GROUNDS = ("pinned", "contact")
@@ -66,8 +72,10 @@ class EnvConfig:
         Uniform joint-angle perturbation (rad) of the initial state, in [0, 0.2].
     w_tracking, w_zmp, w_effort, w_interaction : float
         Reward weights (>= 0).
-    torque_limits : sequence of 7 float or None
-        Actuator limits (N m) overriding the defaults of :mod:`exo_gym.joints`.
+    torque_limits : sequence of 7 float, float or None
+        Actuator limits (N m), one per joint in the order of
+        :data:`exo_gym.joints.JOINT_NAMES` (left and right may differ), or one number
+        for every joint, overriding the defaults of :mod:`exo_gym.joints`.
     render_width, render_height : int
         Image size (px) for ``rgb_array``.
     foot_friction : float
@@ -151,17 +159,44 @@ _RANGES = {k: r for k, r in ENV_RANGES.items() if not k.startswith("subject.")
            and not k.endswith("[]") and not k.startswith("render_")}
 
 
-def _number(name: str, value: Any) -> float:
-    r = ENV_RANGES[name]
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise TypeError(f"{name} must be a number, got {type(value).__name__}")
+def _what(value: Any) -> str:
+    """``value`` for an error message: its repr (shortened) and its type."""
+    text = repr(value)
+    if len(text) > 60:
+        text = text[:57] + "..."
+    return f"{text} ({type(value).__name__})"
+
+
+def is_real_number(value: Any) -> bool:
+    """A real number: Python or numpy int or float, not a bool.
+
+    Parameters
+    ----------
+    value : object
+        Anything.
+
+    Returns
+    -------
+    bool
+        True for ``int``, ``float``, ``np.float32``, ``np.int64``, ...; False for
+        ``bool``, ``np.bool_``, complex, strings and containers.
+    """
+    return isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_)
+
+
+def _number(name: str, value: Any, schema: NumberSchema | None = None) -> float:
+    """``value`` as a float in the range of ``name`` (``ENV_RANGES``), else a ValueError."""
+    r = ENV_RANGES[name] if schema is None else schema
+    if not is_real_number(value):
+        raise ValueError(f"{name} must be {r.describe()}, got {_what(value)}")
     v = float(value)
     lo, hi = r.lo, r.hi
     assert lo is not None and hi is not None
     ok = (lo < v if r.lo_open else lo <= v) and v <= hi and math.isfinite(v)
+    if r.integer and ok:
+        ok = float(v).is_integer()
     if not ok:
-        left = "(" if r.lo_open else "["
-        raise ValueError(f"{name} must be in {left}{lo:g}, {hi:g}] ({r.unit}), got {value!r}")
+        raise ValueError(f"{name} must be {r.describe()}, got {value!r}")
     return v
 
 
@@ -172,70 +207,108 @@ def _subject(value: Any) -> Subject:
         unknown = set(value) - {"mass_kg", "height_m"}
         if unknown:
             raise ValueError(f"subject: unknown keys {sorted(unknown)}; allowed: mass_kg, height_m")
-        return Subject(**{k: float(v) for k, v in value.items()})
-    if isinstance(value, Sequence) and len(value) == 2:
-        return Subject(float(value[0]), float(value[1]))
-    raise TypeError("subject must be a Subject, a mapping {mass_kg, height_m} or a pair")
+        return Subject(**{k: _number(f"subject.{k}", v) for k, v in value.items()})
+    if isinstance(value, Sequence) and not isinstance(value, str) and len(value) == 2:
+        return Subject(_number("subject.mass_kg", value[0]),
+                       _number("subject.height_m", value[1]))
+    raise ValueError("subject must be a Subject, a mapping {mass_kg, height_m} or a pair "
+                     f"(mass_kg, height_m), got {_what(value)}")
+
+
+def _torque_limits(value: Any) -> tuple[float, ...] | None:
+    """Seven limits (N m); one number is broadcast to every joint."""
+    if value is None:
+        return None
+    r = ENV_RANGES["torque_limits[]"]
+    if is_real_number(value):
+        return (_number("torque_limits", value, r),) * len(JOINT_NAMES)
+    if isinstance(value, np.ndarray) and value.ndim == 1:
+        value = value.tolist()
+    if (not isinstance(value, Sequence) or isinstance(value, str)
+            or len(value) != len(JOINT_NAMES)):
+        raise ValueError(f"torque_limits must be one number or 7 numbers (N m, joint order "
+                         f"{', '.join(JOINT_NAMES)}), each {r.describe()}, got {_what(value)}")
+    return tuple(_number(f"torque_limits[{j}] ({name})", x, r)
+                 for j, (name, x) in enumerate(zip(JOINT_NAMES, value, strict=True)))
+
+
+def _waist_profile(value: Any) -> Any:
+    """None, a WaistProfile, or a sequence of numbers that makes a valid one."""
+    if value is None or isinstance(value, WaistProfile):
+        return value
+    if isinstance(value, np.ndarray) and value.ndim == 1:
+        value = value.tolist()
+    if (not isinstance(value, Sequence) or isinstance(value, str)
+            or not all(is_real_number(c) for c in value)):
+        raise ValueError("waist_profile must be None, a WaistProfile or a sequence of "
+                         f"numbers (rad, Fourier coefficients), got {_what(value)}")
+    try:
+        return WaistProfile(tuple(float(c) for c in value))
+    except ValueError as exc:
+        raise ValueError(f"waist_profile: {exc}") from None
+
+
+def _choice(name: str, value: Any, choices: tuple[Any, ...]) -> Any:
+    if not any(value is c or (isinstance(value, str) and value == c) for c in choices):
+        raise ValueError(f"{name} must be one of {choices}, got {_what(value)}")
+    return value
+
+
+def _bool(name: str, value: Any) -> bool:
+    if not isinstance(value, bool | np.bool_):
+        raise ValueError(f"{name} must be a bool (True or False), got {_what(value)}")
+    return bool(value)
+
+
+def _pixels(name: str, value: Any) -> int:
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Integral):
+        raise ValueError(f"{name} must be {ENV_RANGES[name].describe()}, got {_what(value)}")
+    return int(_number(name, value))
+
+
+_CHOICES: dict[str, tuple[Any, ...]] = {"ground": GROUNDS, "balance": BALANCE,
+                                        "double_support": DOUBLE_SUPPORT,
+                                        "render_mode": RENDER_MODES}
+_BOOLS = ("friction", "interaction", "terminate_on_fall")
+
+
+def _value(k: str, v: Any) -> Any:
+    """One validated keyword argument."""
+    if k in _RANGES:
+        return None if k == "duration" and v is None else _number(k, v)
+    if k in _CHOICES:
+        return _choice(k, v, _CHOICES[k])
+    if k in _BOOLS:
+        return _bool(k, v)
+    if k in ("render_width", "render_height"):
+        return _pixels(k, v)
+    if k == "subject":
+        return _subject(v)
+    if k == "torque_limits":
+        return _torque_limits(v)
+    if k == "waist_profile":
+        return _waist_profile(v)
+    return v  # scenario: checked by the scenario loader
 
 
 def make_config(**kwargs: Any) -> EnvConfig:
     """Validate keyword arguments into an :class:`EnvConfig`.
 
+    Numbers may be Python or numpy scalars (``np.float32``, ``np.int64``); bools
+    Python or numpy bools. ``torque_limits`` takes 7 numbers or one for every joint.
+
     Raises
     ------
-    TypeError
-        For an unknown argument or a wrong type.
     ValueError
-        For an out-of-range value; the message names the argument and the range.
+        For an unknown argument, a wrong type or an out-of-range value; the one-line
+        message names the argument and what is allowed.
     """
     names = {f.name for f in fields(EnvConfig)}
     unknown = sorted(set(kwargs) - names)
     if unknown:
-        raise TypeError(f"ExoFault-v0 got unknown keyword argument(s) {unknown}; "
-                        f"allowed: {', '.join(sorted(names))}")
-    out: dict[str, Any] = {}
-    for k, v in kwargs.items():
-        if k in _RANGES:
-            if k == "duration" and v is None:
-                out[k] = None
-                continue
-            out[k] = _number(k, v)
-        elif k == "subject":
-            out[k] = _subject(v)
-        elif k in ("friction", "interaction", "terminate_on_fall"):
-            if not isinstance(v, bool):
-                raise TypeError(f"{k} must be a bool, got {type(v).__name__}")
-            out[k] = v
-        elif k == "ground":
-            if v not in GROUNDS:
-                raise ValueError(f"ground must be one of {GROUNDS}, got {v!r}")
-            out[k] = v
-        elif k == "balance":
-            if v not in BALANCE:
-                raise ValueError(f"balance must be one of {BALANCE}, got {v!r}")
-            out[k] = v
-        elif k == "double_support":
-            if v not in DOUBLE_SUPPORT:
-                raise ValueError(f"double_support must be one of {DOUBLE_SUPPORT}, got {v!r}")
-            out[k] = v
-        elif k == "render_mode":
-            if v not in RENDER_MODES:
-                raise ValueError(f"render_mode must be one of {RENDER_MODES}, got {v!r}")
-            out[k] = v
-        elif k == "torque_limits":
-            if v is not None:
-                t = tuple(float(x) for x in v)
-                if len(t) != 7 or not all(0.0 < x <= 1000.0 for x in t):
-                    raise ValueError("torque_limits must be 7 values in (0, 1000] N m")
-                v = t
-            out[k] = v
-        elif k in ("render_width", "render_height"):
-            if not isinstance(v, int) or not 16 <= v <= 4096:
-                raise ValueError(f"{k} must be an int in [16, 4096], got {v!r}")
-            out[k] = v
-        else:
-            out[k] = v
-    cfg = EnvConfig(**out)
+        raise ValueError(f"ExoFault-v0 got unknown keyword argument(s) {unknown}; "
+                         f"allowed: {', '.join(sorted(names))}")
+    cfg = EnvConfig(**{k: _value(k, v) for k, v in kwargs.items()})
     ratio = cfg.physics_hz / cfg.control_hz
     if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
         raise ValueError(
