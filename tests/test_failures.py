@@ -227,3 +227,51 @@ def test_a_policy_with_a_failed_episode_ranks_below_every_one_that_ran(fail: str
     assert sel[("rmse_deg", "brittle")] == 1
     w = time_walked(_frame("brittle", fail))
     assert int(w["failed"].sum()) == 1 and int(w["fell"].sum()) == 1
+
+
+RAISING = '''
+import numpy as np
+
+from exo_gym import controllers
+
+
+class Raising:
+    """The CTC, until its predict raises at step ``at``."""
+
+    name = "raising"
+
+    def __init__(self, env, at=30):
+        self.inner, self.at, self.k = controllers.make("ctc", env), int(at), 0
+
+    def reset(self, seed=None):
+        self.inner.reset(seed=seed)
+        self.k = 0
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        self.k += 1
+        if self.k > self.at:
+            raise FloatingPointError("gain matrix singular")
+        return self.inner.predict(obs, state=state, episode_start=episode_start,
+                                  deterministic=deterministic)
+
+    def diagnostics(self):
+        return {}
+
+
+def make(env, at=30):
+    return Raising(env, at)
+'''
+
+
+def test_a_sweep_stores_an_episode_whose_policy_raised_as_a_failure(tmp_path: Path) -> None:
+    from exo_gym.benchmark.sweep import run_sweep
+
+    factory = tmp_path / "raising_policy.py"
+    factory.write_text(RAISING)
+    spec = PolicySpec(f"{factory}:make", {"at": 30})
+    df = run_sweep([spec, PolicySpec("ctc")], [_cards()[2]], [0], tmp_path / "store", batch=1)
+    got = df.set_index("policy")
+    raised = got.loc[f"{factory}:make"]
+    assert (raised["policy_error"], raised["fell"], raised["diverged"]) == (1.0, 1.0, 0.0)
+    assert raised["time_to_fall_s"] == pytest.approx(0.030) and raised["n_steps"] == 30
+    assert (got.loc["ctc", "policy_error"], got.loc["ctc", "fell"]) == (0.0, 0.0)
