@@ -13,7 +13,14 @@ The equations of every fault are in ``docs/faults.md``.
 from __future__ import annotations
 
 from exo_gym.faults.engine import FaultEngine
-from exo_gym.faults.library import Suite, list_scenarios, list_suites, load_scenario, load_suite
+from exo_gym.faults.library import (
+    Suite,
+    check_unique_scenario_names,
+    list_scenarios,
+    list_suites,
+    load_scenario,
+    load_suite,
+)
 from exo_gym.faults.params import PARAMS, fault_types
 from exo_gym.faults.scenario import (
     DisturbanceSpec,
@@ -40,6 +47,7 @@ __all__ = [
     "Schedule",
     "Suite",
     "UncertaintySpec",
+    "check_unique_scenario_names",
     "fault_types",
     "list_scenarios",
     "list_suites",

@@ -8,12 +8,17 @@ scenario names and seeds::
     description: what the leaderboard reports
     scenarios: [nominal, noise_only, paper]
     seeds: {start: 0, count: 5}      # or an explicit list: [0, 1, 2]
+
+A scenario entry with a ``/`` or a ``.yaml``/``.yml`` ending is a path, relative to
+the suite file. Scenario names key the results, so two different cards with one name
+in a suite (or in any list of scenarios, :func:`check_unique_scenario_names`) are an
+error.
 """
 
 from __future__ import annotations
 
 import importlib.resources
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from importlib.resources.abc import Traversable
 from pathlib import Path
@@ -134,13 +139,22 @@ class Suite:
         return [s.name for s in self.scenarios]
 
     @classmethod
-    def from_dict(cls, data: Any) -> Suite:
+    def from_dict(cls, data: Any, base_dir: str | Path | None = None) -> Suite:
         """Validate a suite card (plain data); scenarios are loaded by name or path.
+
+        Parameters
+        ----------
+        data : mapping
+            The card.
+        base_dir : str or Path, optional
+            Directory that a relative scenario path is taken from: the suite file's
+            own (:func:`load_suite` passes it); None for the working directory.
 
         Raises
         ------
         ScenarioError
-            On a malformed card, naming the field path.
+            On a malformed card, naming the field path; for two different scenario
+            cards with one name, naming both (:func:`check_unique_scenario_names`).
         """
         d = v.check_keys(data, "", ("name", "description", "scenarios", "seeds"),
                          ("name", "scenarios", "seeds"))
@@ -149,22 +163,86 @@ class Suite:
         names = d["scenarios"]
         if not isinstance(names, list) or not names:
             raise v.fail("scenarios", "must be a non-empty list of scenario names")
-        scenarios = []
+        scenarios, sources = [], []
         for k, sc in enumerate(names):
             p = v.join("scenarios", k)
             v.read_str(sc, p)
             if sc in names[:k]:
                 raise v.fail(p, f"scenario {sc!r} listed twice")
+            source = _resolve(sc, base_dir)
             try:
-                scenarios.append(load_scenario(sc))
+                scenarios.append(load_scenario(source))
             except ScenarioError as exc:
                 raise v.fail(p, str(exc)) from None
+            sources.append(str(source) if isinstance(source, Path) else f"{sc}.yaml (shipped)")
+        try:
+            check_unique_scenario_names(scenarios, sources)
+        except ScenarioError as exc:
+            raise v.fail("scenarios", str(exc)) from None
         return cls(name, desc, tuple(scenarios), _read_seeds(d["seeds"], "seeds"))
 
     def to_dict(self) -> dict[str, Any]:
         """Card form, with the seeds as an explicit list."""
         return {"name": self.name, "description": self.description,
                 "scenarios": self.scenario_names, "seeds": list(self.seeds)}
+
+
+def _is_path(spec: str) -> bool:
+    """A scenario or suite given as a path rather than a shipped name."""
+    return "/" in spec or spec.endswith((".yaml", ".yml"))
+
+
+def _resolve(spec: str, base_dir: str | Path | None) -> str | Path:
+    """A suite's scenario entry: a shipped name, or a path relative to ``base_dir``."""
+    if not _is_path(spec):
+        return spec
+    path = Path(spec).expanduser()
+    if not path.is_absolute() and base_dir is not None:
+        path = Path(base_dir) / path
+    return path
+
+
+def check_unique_scenario_names(scenarios: Sequence[Any],
+                                sources: Sequence[str] | None = None) -> list[Scenario]:
+    """Refuse two different scenario cards under one name (one leaderboard row).
+
+    Parameters
+    ----------
+    scenarios : sequence
+        Scenarios, or anything :func:`load_scenario` takes (names, paths, dicts),
+        e.g. the ``--scenario`` arguments of a command, or every suite's scenarios of a
+        sweep.
+    sources : sequence of str, optional
+        Where each came from, for the error (file paths); by default the item itself
+        for a name or path, ``"scenario #i"`` for an object.
+
+    Returns
+    -------
+    list of Scenario
+        The loaded scenarios, in order.
+
+    Raises
+    ------
+    ScenarioError
+        If two cards share a ``name`` but differ in content; the message names both
+        sources. The same card given twice (same content) is not an error here.
+    """
+    loaded = [s if isinstance(s, Scenario) else load_scenario(s) for s in scenarios]
+    if sources is None:
+        sources = [str(s) if isinstance(s, str | Path) else f"scenario #{i}"
+                   for i, s in enumerate(scenarios)]
+    if len(sources) != len(loaded):
+        raise ValueError(f"sources must have one entry per scenario ({len(loaded)}), "
+                         f"got {len(sources)}")
+    seen: dict[str, tuple[str, str]] = {}
+    for sc, src in zip(loaded, sources, strict=True):
+        h = sc.hash()
+        first = seen.setdefault(sc.name, (h, src))
+        if first[0] != h:
+            raise ScenarioError(
+                f"two different scenario cards are both named {sc.name!r}: {first[1]} and "
+                f"{src}; results are keyed by the name, so rename one of them")
+    return loaded
 
 
 def _read_seeds(data: Any, path: str) -> tuple[int, ...]:
@@ -192,25 +270,30 @@ def load_suite(suite: str | Path | Mapping[str, Any]) -> Suite:
     ----------
     suite : str, Path or mapping
         A name from :func:`list_suites`, a path to a YAML card, or the card's data.
+        A relative scenario path inside a suite file is taken from the suite file's
+        directory (inside a mapping: from the working directory); two different
+        scenario cards with one name are an error naming both files.
 
     Returns
     -------
     Suite
     """
+    base: Path | None = None
     if isinstance(suite, Mapping):
         data, label, expected = dict(suite), "suite card", None
-    elif isinstance(suite, Path) or "/" in suite or suite.endswith((".yaml", ".yml")):
+    elif isinstance(suite, Path) or _is_path(suite):
         path = Path(suite)
         if not path.is_file():
             raise ScenarioError(f"suite file {str(path)!r} does not exist")
         data, label, expected = _read_yaml(path, str(path)), str(path), None
+        base = path.resolve().parent
     else:
         card = _cards_dir("suites") / f"{suite}.yaml"
         if not card.is_file():
             raise ScenarioError(f"unknown suite {suite!r}; shipped: {', '.join(list_suites())}")
         data, label, expected = _read_yaml(card, f"{suite}.yaml"), f"suite {suite}.yaml", suite
     try:
-        out = Suite.from_dict(data)
+        out = Suite.from_dict(data, base)
     except ScenarioError as exc:
         raise ScenarioError(f"{label}: {exc}") from None
     if expected is not None and out.name != expected:
