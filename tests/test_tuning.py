@@ -206,6 +206,19 @@ def test_objective_value_is_the_mean_and_counts_missing_episodes_as_failures() -
         ObjectiveWeights(zmp_target_mm=0.0)
 
 
+def test_a_failed_episode_costs_the_failure_value_whatever_it_did_before() -> None:
+    # Diverged physics or a policy that raised (a diverging candidate's non-finite
+    # torque) is a failure: it ranks below every episode that ran, a late fall included.
+    w = ObjectiveWeights()
+    good = dict(rmse_deg=0.5, rmse_post_fault_deg=0.5, fell=1.0, time_to_fall_s=0.99,
+                duration_s=1.0)
+    late_fall = episode_objective(_frame(**good), w)[0]
+    assert late_fall < w.failure_value()
+    for flag in ("diverged", "policy_error"):
+        assert episode_objective(_frame(**good, **{flag: 1.0}), w)[0] == w.failure_value()
+        assert episode_objective(_frame(**good, **{flag: 0.0}), w)[0] == late_fall
+
+
 def _tune(tmp_path, trials: int, *extra: str) -> int:
     from exo_gym.cli import main
 
@@ -357,6 +370,23 @@ def make_fixed(env):
     return PD(env, 300.0, 30.0)
 
 
+class Diverging(PD):
+    def reset(self, seed=None, mask=None):
+        self.k = 0
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        self.k += 1
+        action, _ = super().predict(obs)
+        return (action * np.nan if self.k > 50 else action), None
+
+
+def make_diverging(env, kp=300.0):
+    return Diverging(env, kp, 30.0)
+
+
+make_diverging.search_space = {"kp": (100.0, 1000.0, "log")}
+
+
 make_pd.vector_factory = make_pd_vector
 make_pd.search_space = PDParams
 make_pd_bounds.vector_factory = make_pd_bounds_vector
@@ -469,3 +499,18 @@ def test_editing_a_user_controller_does_not_resume_its_study(tmp_path, user_pd,
     assert _tune_user(tmp_path, f"{path}:make_pd", 3, "--episodes-per-trial", "1") == 2
     assert "another problem" in capsys.readouterr().err
     assert len(_study(tmp_path, "user_pd.make_pd-harmony-s0").trials) == 2
+
+
+def test_a_trial_whose_policy_fails_mid_episode_scores_the_failure_value(tmp_path,
+                                                                         user_pd) -> None:
+    from exo_gym.gait import WaistProfile
+    from exo_gym.tuning.command import TuningProblem
+    from exo_gym.tuning.objective import Candidate
+
+    path, _ = user_pd
+    problem = TuningProblem(f"{path}:make_diverging", (("tune_noise_only", 100000),),
+                            {"duration": 0.2})
+    value, metrics = problem.evaluate(
+        Candidate({"kp": 300.0}, tuple(WaistProfile.default().to_list())), tmp_path / "ep")
+    assert len(metrics) == 1 and metrics["policy_error"].iloc[0] == 1.0
+    assert value == ObjectiveWeights().failure_value()

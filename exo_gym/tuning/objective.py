@@ -36,8 +36,11 @@ better). Why these numbers (:class:`ObjectiveWeights`):
   before the fall only), a later fall is always better than an earlier one (the search
   has a slope while candidates still fall), and a fall at a fraction ``f`` of the
   episode costs at least ``w_fall + (1 - f) S_cap``.
-* An episode that raised (non-finite torque from a diverging candidate) costs
-  :meth:`ObjectiveWeights.failure_value`, the largest value a finished episode can take.
+* A failed episode costs :meth:`ObjectiveWeights.failure_value`, the largest value a
+  finished episode can take, whenever it failed: its physics diverged (``diverged``),
+  its policy raised or gave a non-finite torque (``policy_error``: a diverging
+  candidate), or it raised outside the rollout (no record: a missing episode). A
+  failure ranks below every episode that ran, as on the leaderboard.
 
 Search space
 ------------
@@ -170,11 +173,12 @@ def episode_objective(metrics: Any, weights: ObjectiveWeights | None = None) -> 
     metrics : pandas.DataFrame or mapping of str to array
         Rows are episodes; columns ``rmse_deg``, ``rmse_post_fault_deg``,
         ``zmp_margin_mean_mm``, ``zmp_outside_frac``, ``effort_rms_nm``,
-        ``interaction_rms_n``, ``fell``, ``time_to_fall_s`` and ``duration_s``, the planned
-        episode length (s; without it ``n_steps * dt``, which is only right for episodes
-        that did not end early). NaN tracking, effort or ZMP values count
-        at their caps (a NaN outside fraction as all steps outside); a NaN interaction
-        force (interaction disabled) counts as zero.
+        ``interaction_rms_n``, ``fell``, ``time_to_fall_s``, ``diverged``, ``policy_error``
+        and ``duration_s``, the planned episode length (s; without it ``n_steps * dt``,
+        which is only right for episodes that did not end early). An episode with
+        ``diverged`` or ``policy_error`` set counts :meth:`ObjectiveWeights.failure_value`.
+        NaN tracking, effort or ZMP values count at their caps (a NaN outside fraction as
+        all steps outside); a NaN interaction force (interaction disabled) counts as zero.
     weights : ObjectiveWeights, optional
 
     Returns
@@ -209,7 +213,10 @@ def episode_objective(metrics: Any, weights: ObjectiveWeights | None = None) -> 
     kept = np.nan_to_num(kept, nan=0.0)
     score = track + zmp + regular
     fallen = kept * score + (1.0 - kept) * w.capped_score() + w.w_fall
-    return np.asarray(np.where(fell, fallen, score), dtype=float)
+    failed = ((np.nan_to_num(_column(metrics, "diverged", 0.0), nan=0.0) > 0.5)
+              | (np.nan_to_num(_column(metrics, "policy_error", 0.0), nan=0.0) > 0.5))
+    value = np.where(fell, fallen, score)
+    return np.asarray(np.where(failed, w.failure_value(), value), dtype=float)
 
 
 def objective_value(metrics: Any, n_expected: int, weights: ObjectiveWeights | None = None
