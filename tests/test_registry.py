@@ -122,3 +122,20 @@ def test_a_file_factory_works_from_the_command_line_without_pythonpath(tmp_path:
                          env={"PATH": "/usr/bin:/bin", "MUJOCO_GL": "egl"})
     assert out.returncode == 0, out.stderr
     assert "test_pd" in out.stdout  # labelled by the policy's own name
+
+
+def test_workers_register_factories_of_a_file_loaded_by_its_path(tmp_path: Path) -> None:
+    src = Path(__file__).read_text(encoding="utf-8")
+    body = src[src.index("class PD:"):src.index("@pytest.fixture")]
+    file = tmp_path / "mine.py"
+    file.write_text("from typing import Any\nimport numpy as np\n\n" + body, encoding="utf-8")
+    mine = registry.load_file_module(file)
+    controllers.register("file_pd", mine.make_pd, mine.make_pd)
+    try:
+        spec = PolicySpec("file_pd")
+        one = run_sweep([spec], ["nominal"], [0, 1], tmp_path / "a", batch=1, env_kwargs=SHORT)
+        two = run_sweep([spec], ["nominal"], [0, 1], tmp_path / "b", batch=1, workers=2,
+                        env_kwargs=SHORT)
+    finally:
+        controllers.unregister("file_pd")
+    pd.testing.assert_frame_equal(numbers(one), numbers(two))

@@ -324,10 +324,9 @@ def _init_worker(designs: list[Any], entries: Sequence[Any] = (), driver: str = 
 
         seed_designs(designs)
     if entries:
-        from exo_gym.controllers.registry import register
+        from exo_gym.controllers.registry import restore_entries
 
-        for e in entries:
-            register(e.name, e.factory, e.vector_factory, e.params, replace=True)
+        restore_entries(entries)
 
 
 def local_pool(workers: int) -> cf.ProcessPoolExecutor:
@@ -354,9 +353,9 @@ def local_pool(workers: int) -> cf.ProcessPoolExecutor:
 
 def _user_entries() -> list[Any]:
     """The non-built-in policies registered in the driver (registered anew in workers)."""
-    from exo_gym.controllers.registry import user_entries
+    from exo_gym.controllers.registry import portable_entries
 
-    return user_entries()
+    return portable_entries()
 
 
 def _iter_results(work: list[tuple[Task, ...]], executor: Any, workers: int,

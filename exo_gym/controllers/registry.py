@@ -31,7 +31,7 @@ import importlib.metadata
 import importlib.util
 import inspect
 import sys
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -161,6 +161,44 @@ def user_entries() -> list[PolicyEntry]:
     workers import, or declare an entry point.
     """
     return [e for e in _REGISTRY.values() if not e.builtin]
+
+
+FILE_REF = "__exo_gym_file__"
+
+
+def _portable(obj: Any) -> Any:
+    """``obj``, or a reference by file path if it comes from a file loaded by its path."""
+    module = getattr(obj, "__module__", "") or ""
+    if module.startswith("exo_gym_user_") and module in sys.modules:
+        return (FILE_REF, sys.modules[module].__file__, obj.__qualname__)
+    return obj
+
+
+def _restore(ref: Any) -> Any:
+    if isinstance(ref, tuple) and len(ref) == 3 and ref[0] == FILE_REF:
+        obj: Any = load_file_module(Path(ref[1]))
+        for part in ref[2].split("."):
+            obj = getattr(obj, part)
+        return obj
+    return ref
+
+
+def portable_entries() -> list[tuple[Any, ...]]:
+    """:func:`user_entries` in a form another process can unpickle.
+
+    Objects of a file loaded by its path (``exo_gym_user_*`` modules exist only in the
+    process that loaded them) travel as (marker, path, qualified name) and are loaded
+    again by :func:`restore_entries`.
+    """
+    return [(e.name, _portable(e.factory), _portable(e.vector_factory), _portable(e.params))
+            for e in user_entries()]
+
+
+def restore_entries(entries: Sequence[tuple[Any, ...]]) -> None:
+    """Register the entries of :func:`portable_entries` in this process."""
+    for name, factory, vector_factory, params in entries:
+        register(name, _restore(factory), _restore(vector_factory), _restore(params),
+                 replace=True)
 
 
 def check_search_space(params: SearchSpace, name: str) -> None:
@@ -336,8 +374,10 @@ __all__ = [
     "load_file_module",
     "lookup",
     "module_sources",
+    "portable_entries",
     "register",
     "registered",
+    "restore_entries",
     "unregister",
     "user_entries",
 ]
