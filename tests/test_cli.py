@@ -66,3 +66,10 @@ def test_leaderboard_refuses_the_committed_results_without_force(
     code, _, err = run_cli(capsys, "leaderboard", "--seeds", "1", "--policy", "ctc",
                            "--out", str(committed / "contact"))
     assert code == 2 and "--force" in err
+
+
+def test_a_policy_list_keeps_commas_inside_values() -> None:
+    from exo_gym.benchmark.commands_bench import split_list
+
+    assert split_list(["aftc,pftc?xi1=[1,2,3,4,5,6,7]", 'ctc?label="a,b",smc']) == [
+        "aftc", "pftc?xi1=[1,2,3,4,5,6,7]", 'ctc?label="a,b"', "smc"]

@@ -53,14 +53,36 @@ def parse_seeds(text: str) -> list[int]:
 
 
 def split_list(values: list[str] | None) -> list[str]:
-    """Flatten repeated and comma-separated options, keeping order, dropping repeats."""
+    """Flatten repeated and comma-separated options, keeping order, dropping repeats.
+
+    Commas inside brackets or quotes belong to a value (``"pftc?xi1=[1,2,3,4,5,6,7]"``).
+    """
     out: list[str] = []
     for v in values or []:
-        for item in v.split(","):
+        for item in _top_level_split(v):
             item = item.strip()
             if item and item not in out:
                 out.append(item)
     return out
+
+
+def _top_level_split(text: str) -> list[str]:
+    """``text`` split at the commas outside brackets and quotes."""
+    parts, depth, quote, start = [], 0, "", 0
+    for i, ch in enumerate(text):
+        if quote:
+            quote = "" if ch == quote else quote
+        elif ch in "\"'":
+            quote = ch
+        elif ch in "[{(":
+            depth += 1
+        elif ch in "]})":
+            depth -= 1
+        elif ch == "," and depth == 0:
+            parts.append(text[start:i])
+            start = i + 1
+    parts.append(text[start:])
+    return parts
 
 
 def add_common(parser: argparse.ArgumentParser, out_default: str, workers_default: int) -> None:
