@@ -62,3 +62,10 @@ perf: $(STAMP)
 
 clean:
 	rm -rf build dist *.egg-info scratch
+
+# The results site (results/site/, from results/ and results/contact/), then its screenshot
+# (results/site/preview.png) taken by the browser test in Debian's chromium.
+.PHONY: site
+site: $(STAMP)
+	$(VENV)/bin/exo-gym site --from results --out results/site
+	EXO_GYM_WRITE_PREVIEW=1 MUJOCO_GL=egl $(PY) -m pytest -q -rs -p no:xdist tests/test_site.py -k committed_site_preview

@@ -19,6 +19,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "calibrate": ("exo_gym.controllers.fdi", "calibrate the AFTC's fault-detection thresholds"),
     "perf": ("exo_gym.perf", "measure speed against raw MuJoCo stepping"),
     "render": ("exo_gym.render", "write a video of one episode"),
+    "site": ("exo_gym.benchmark.site", "write the results as a static web page"),
 }
 
 
