@@ -14,12 +14,14 @@ The environment only steps and reports: the physics lives in
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any, ClassVar
 
 import gymnasium as gym
 import mujoco
 import numpy as np
+from gymnasium.envs.registration import EnvSpec
 
 from exo_gym.env.config import EnvConfig, make_config
 from exo_gym.env.interaction import CuffModel
@@ -136,6 +138,7 @@ class ExoFaultEnv(gym.Env):
         "render_modes": ["rgb_array"], "render_fps": 30}
 
     def __init__(self, **kwargs: Any) -> None:
+        self._spec: EnvSpec | None = None
         cfg: EnvConfig = make_config(**kwargs)
         if cfg.ground == "contact" and type(self) is ExoFaultEnv:
             raise ValueError("ground='contact' is ExoFaultContactEnv: use "
@@ -246,6 +249,39 @@ class ExoFaultEnv(gym.Env):
     def time(self) -> float:
         """Elapsed time in the episode (s)."""
         return self._k * self.dt
+
+    # ------------------------------------------------------------ Gymnasium conventions
+    @property
+    def model(self) -> mujoco.MjModel:
+        """The plant's ``MjModel`` (as ``env.unwrapped.model`` of Gymnasium's MuJoCo envs).
+
+        The pinned plant is two models, one rooted at each foot: this is the one of the
+        current stance (it changes at each stance switch and, with plant uncertainty,
+        at reset). The contact ground has one model.
+        """
+        return self.physics.model
+
+    @property
+    def data(self) -> mujoco.MjData:
+        """The plant's ``MjData``, of :attr:`model` (the current stance's)."""
+        return self.physics.data
+
+    @property
+    def spec(self) -> EnvSpec | None:
+        """The ``EnvSpec`` of ``gym.make``, with ``max_episode_steps`` this env's own.
+
+        ``gym.make`` assigns the spec after construction; an unset ``max_episode_steps``
+        becomes the episode length in control steps (``duration * control_hz``, the
+        chosen ``duration`` or the scenario's). The env truncates there itself, so no
+        ``TimeLimit`` wrapper is needed; one given to ``gym.make`` keeps its own value.
+        """
+        return self._spec
+
+    @spec.setter
+    def spec(self, value: EnvSpec | None) -> None:
+        if value is not None and value.max_episode_steps is None:
+            value = dataclasses.replace(value, max_episode_steps=self.n_steps)
+        self._spec = value
 
     # ------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None,
