@@ -6,7 +6,8 @@ writes the run to ``baselines/runs/<name>/`` (checkpoints, Monitor CSV, eval CSV
 committed) and, when the budget is spent, the agent to ``baselines/agents/<name>/``.
 Rerunning the same command continues from the last checkpoint (``--no-resume`` starts
 over). ``--set key=value`` overrides an entry (dotted keys, YAML values), e.g.
-``--set env_kwargs.duration=0.5``.
+``--set env_kwargs.duration=0.5``. ``--vec-env`` trains on the batched vector env
+(:func:`exo_gym.rl.make_sb3_vec_env`, ``n_envs`` copies, one suite scenario each).
 """
 
 from __future__ import annotations
@@ -46,6 +47,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--n-timesteps", type=int, default=None, help="budget in agent steps")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override an entry value (dotted keys)")
+    p.add_argument("--vec-env", action="store_true",
+                   help="train on the batched vector env (make_sb3_vec_env; one suite "
+                        "scenario per copy, so n_envs >= the suite's scenarios); the same as "
+                        "--set vec_env=true")
     p.add_argument("--run-dir", default=None, help="default baselines/runs/<name>")
     p.add_argument("--agent-dir", default=None, help="default baselines/agents/<name>")
     p.add_argument("--checkpoint-freq", type=int, default=10_000, help="agent steps")
@@ -72,6 +77,8 @@ def main(argv: list[str] | None = None) -> int:
     argv_used = sys.argv[1:] if argv is None else argv
     command = "python baselines/train.py " + " ".join(shlex.quote(a) for a in argv_used)
     overrides = parse_set(args.set)
+    if args.vec_env:
+        overrides["vec_env"] = True
     if not args.resume and run_dir.exists():
         shutil.rmtree(run_dir)
     summary = train(args.algo, hyperparams, args.key, args.seed, run_dir, overrides=overrides,

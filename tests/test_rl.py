@@ -336,3 +336,29 @@ def test_resumed_run_keeps_its_recorded_controller_params() -> None:
     assert np.allclose(resumed.spec.controller_params["xi1"], 7.5)
     assert {k: v for k, v in resumed.spec.controller_params.items() if k != "xi1"} == {
         k: v for k, v in fresh.spec.controller_params.items() if k != "xi1"}
+
+
+def test_tiny_ppo_on_the_vector_env_trains_resumes_and_exports(tmp_path: Path) -> None:
+    """--vec-env: one suite scenario per copy, episode seeds from the suite, one Monitor."""
+    import yaml
+
+    extra = ["--vec-env", "--set", "n_envs=2", "--set", "n_steps=64", "--set", "batch_size=64",
+             "--set", "n_epochs=1"]
+    agent = _tiny_run(tmp_path, "ppo", "ExoFault-v0-residual", extra, 256)
+    run = tmp_path / "ppo_run"
+    entry = yaml.safe_load((run / "config.yml").read_text())["ExoFault-v0-residual"]
+    assert entry["vec_env"] is True and entry["n_envs"] == 2
+    mon = pd.read_csv(run / "monitor" / "0.monitor.csv", skiprows=1)
+    assert set(mon["scenario"]) <= set(TINY_SUITE["scenarios"]) and len(mon) >= 2
+    assert mon["l"].sum() <= 256
+    state = json.loads((run / "checkpoint" / "state.json").read_text())
+    assert state["num_timesteps"] == 256 and state["env_steps"] <= 2560
+    _rollouts_agree(agent, "tune_loe", 4)
+    before = (run / "monitor" / "0.monitor.csv").read_text()
+    _tiny_run(tmp_path, "ppo", "ExoFault-v0-residual", extra, 256)  # budget spent: no work
+    assert (run / "monitor" / "0.monitor.csv").read_text() == before
+    other = tmp_path / "one_copy"
+    other.mkdir()
+    with pytest.raises(ValueError, match="n_envs must be at least the 2 scenarios"):
+        _tiny_run(other, "ppo", "ExoFault-v0", ["--vec-env", "--set", "n_steps=64"], 64)
+    assert not (other / "ppo_run").exists()  # refused before the run directory is made

@@ -112,12 +112,12 @@ def test_action_spaces_and_errors() -> None:
 
 
 def test_suite_copies_and_seeds_stay_in_the_suite() -> None:
-    from exo_gym.faults import load_suite
-
-    suite = load_suite("tune")
-    env = make_sb3_vec_env("ExoFault-v0", 4, seed=2, suite="tune", duration=0.02)
+    tiny = {"name": "tiny", "scenarios": ["tune_noise_only", "tune_loe"],
+            "seeds": [100000, 100001, 100002]}
+    env = make_sb3_vec_env("ExoFault-v0", 4, seed=2, suite=tiny, duration=0.02,
+                           info_keys=("time", "scenario"))
     names = [sc.name for sc in env.venv.unwrapped.scenarios]
-    assert names == list(suite.scenario_names[:4])
+    assert names == ["tune_noise_only", "tune_loe"] * 2  # copy i runs scenario i mod 2
     seen: list[Any] = []
     reset = env.venv.reset
 
@@ -127,9 +127,13 @@ def test_suite_copies_and_seeds_stay_in_the_suite() -> None:
 
     env.venv.reset = spy
     env.reset()
+    infos: list[Any] = []
     for _ in range(45):  # two episode ends per copy
-        env.step(np.zeros((4, 7), dtype=np.float32))
-    assert len(seen) == 12 and set(seen) <= set(suite.seeds) and len(set(seen)) > 1
+        infos = env.step(np.zeros((4, 7), dtype=np.float32))[3]
+    assert [i["scenario"] for i in infos] == names
+    assert len(seen) == 12 and set(seen) <= set(tiny["seeds"]) and len(set(seen)) > 1
+    with pytest.raises(ValueError, match="n_envs must be at least the 9 scenarios"):
+        make_sb3_vec_env("ExoFault-v0", 4, suite="tune", duration=0.02)
     with pytest.raises(ValueError, match="leaderboard"):
         make_sb3_vec_env("ExoFault-v0", 2, suite={"name": "bad", "scenarios": ["nominal"],
                                                   "seeds": [100000]})

@@ -13,6 +13,7 @@ the task and the wrappers, every other key is a keyword argument of the SB3 algo
       env_kwargs: {duration: 10.0}
       suite: tune                  # training suite (name or card), disjoint from the leaderboard
       n_envs: 1
+      vec_env: false               # true: the batched vector env (n_envs >= suite scenarios)
       learning_rate: 3.0e-4        # ... algorithm keyword arguments
       policy_kwargs: {net_arch: [64, 64], activation_fn: tanh}
 
@@ -38,7 +39,7 @@ ACTIVATIONS: tuple[str, ...] = ("tanh", "relu", "elu", "leaky_relu", "gelu", "si
 """Names accepted for ``policy_kwargs.activation_fn``."""
 
 RESERVED: tuple[str, ...] = ("n_timesteps", "policy", "agent_hz", "residual", "normalize",
-                             "env_kwargs", "suite", "n_envs")
+                             "env_kwargs", "suite", "n_envs", "vec_env")
 NORMALIZE_KEYS: tuple[str, ...] = ("norm_obs", "norm_reward", "clip_obs", "clip_reward",
                                    "gamma", "epsilon")
 
@@ -100,6 +101,7 @@ class RunConfig:
     policy: str
     n_envs: int
     algo_kwargs: dict[str, Any]
+    vec_env: bool = False
 
     def to_yaml_dict(self) -> dict[str, Any]:
         """The entry as it would appear in a hyperparameter file (plain values)."""
@@ -110,7 +112,8 @@ class RunConfig:
         return {self.key: {"n_timesteps": self.n_timesteps, "policy": self.policy,
                            "agent_hz": s.agent_hz, "residual": residual,
                            "normalize": dict(s.normalize), "env_kwargs": dict(s.env_kwargs),
-                           "suite": s.suite, "n_envs": self.n_envs, **self.algo_kwargs}}
+                           "suite": s.suite, "n_envs": self.n_envs,
+                           **({"vec_env": True} if self.vec_env else {}), **self.algo_kwargs}}
 
 
 def read_hyperparams(path: str | Path, key: str) -> dict[str, Any]:
@@ -152,6 +155,9 @@ def parse_entry(algo: str, key: str, entry: Mapping[str, Any]) -> RunConfig:
     n_envs = e.pop("n_envs", 1)
     if not isinstance(n_envs, int) or n_envs < 1:
         raise ValueError(f"n_envs must be an int >= 1, got {n_envs!r}")
+    vec_env = e.pop("vec_env", False)
+    if not isinstance(vec_env, bool):
+        raise ValueError(f"vec_env must be true or false, got {vec_env!r}")
     agent_hz = e.pop("agent_hz", None)
     if agent_hz is not None and not (isinstance(agent_hz, int | float) and agent_hz > 0):
         raise ValueError(f"agent_hz must be a positive number (Hz) or null, got {agent_hz!r}")
@@ -187,7 +193,7 @@ def parse_entry(algo: str, key: str, entry: Mapping[str, Any]) -> RunConfig:
                      controller_params=cparams, env_kwargs=env_kwargs, suite=suite,
                      normalize=normalize)
     return RunConfig(key=key, spec=spec, n_timesteps=n_timesteps, policy=policy,
-                     n_envs=n_envs, algo_kwargs=e)
+                     n_envs=n_envs, algo_kwargs=e, vec_env=vec_env)
 
 
 def activation(name: str) -> Any:

@@ -36,7 +36,7 @@ from exo_gym.rl.config import (
     read_hyperparams,
 )
 from exo_gym.rl.types import OFF_POLICY, algorithm_class
-from exo_gym.rl.wrappers import TuneSuiteEnv, hold_steps, make_agent_env
+from exo_gym.rl.wrappers import DEFAULT_ENV_ID, TuneSuiteEnv, hold_steps, make_agent_env
 
 MAX_BUFFER_BYTES = 1 << 30
 """Replay buffers above this size are not checkpointed (a resume then refills it)."""
@@ -69,6 +69,14 @@ def resolve_config(algo: str, hyperparams: str | Path, key: str,
         else:
             params = resolve(cls.Params, spec.controller, spec.controller_params or {}, True)
         run = replace(run, spec=replace(spec, controller_params=params.to_dict()))
+    if run.vec_env:
+        from exo_gym.faults import load_suite
+
+        m = len(load_suite(spec.suite).scenarios)
+        if run.n_envs < m:
+            raise ValueError(f"n_envs must be at least the {m} scenarios of the training suite "
+                             f"on the vector env (vec_env: one scenario per copy), got "
+                             f"{run.n_envs}")
     return run
 
 
@@ -121,6 +129,29 @@ def _make_env_fn(run: RunConfig, run_dir: Path, rank: int, resume: bool) -> Any:
         return Monitor(env, str(path), info_keywords=MONITOR_KEYS,
                        override_existing=not (resume and path.is_file()))
     return thunk
+
+
+def _make_vec_env(run: RunConfig, run_dir: Path, seed: int, resume: bool) -> Any:
+    """The batched training env (``vec_env: true``): :func:`make_sb3_vec_env` over the
+    suite (one scenario per copy, episode seeds drawn from the suite), monitored into
+    ``monitor/0.monitor.csv`` (appended to on a resume)."""
+    from stable_baselines3.common.monitor import ResultsWriter
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from exo_gym.rl.vec_env import make_sb3_vec_env
+
+    s = run.spec
+    env = make_sb3_vec_env(DEFAULT_ENV_ID, run.n_envs, seed=seed, agent_hz=s.agent_hz,
+                           residual=s.residual_fraction, controller=s.controller,
+                           controller_params=s.controller_params, info_keys=MONITOR_KEYS,
+                           suite=s.suite, **s.env_kwargs)
+    mon = VecMonitor(env, None, info_keywords=MONITOR_KEYS)
+    path = run_dir / "monitor" / "0.monitor.csv"
+    mon.results_writer = ResultsWriter(str(path), header={"t_start": mon.t_start,
+                                                          "env_id": DEFAULT_ENV_ID},
+                                       extra_keys=MONITOR_KEYS,
+                                       override_existing=not (resume and path.is_file()))
+    return mon
 
 
 def _acquire_lock(run_dir: Path) -> Any:
@@ -215,15 +246,17 @@ def train(algo: str, hyperparams: str | Path, key: str, seed: int, run_dir: str 
         (run_dir / "run.json").write_text(json.dumps(run_info, indent=1) + "\n")
         (run_dir / "monitor").mkdir(exist_ok=True)
         k = hold_steps(make_config(**run.spec.env_kwargs).dt, run.spec.agent_hz)
-        if resume:
-            _cut_logs(run_dir, done_steps, run.n_envs, k)
+        if resume:  # on the vector env one Monitor file holds every copy's episodes
+            _cut_logs(run_dir, done_steps, 1 if run.vec_env else run.n_envs, k)
         summary = {"run_dir": str(run_dir), "algo": algo, "key": run.key, "seed": seed,
                    "hold_k": k, "n_timesteps": run.n_timesteps}
         if done_steps >= run.n_timesteps and state.get("done"):
             return {**summary, "num_timesteps": done_steps, "done": True,
                     "env_steps": int(state["env_steps"]),
                     "wall_time_s": float(state["wall_time_s"])}
-        venv: Any = DummyVecEnv([_make_env_fn(run, run_dir, i, resume) for i in range(run.n_envs)])
+        venv: Any = (_make_vec_env(run, run_dir, seed, resume) if run.vec_env else
+                     DummyVecEnv([_make_env_fn(run, run_dir, i, resume)
+                                  for i in range(run.n_envs)]))
         if run.spec.normalize:
             norm = dict(run.spec.normalize)
             norm.setdefault("gamma", float(run.algo_kwargs.get("gamma", 0.99)))

@@ -66,7 +66,8 @@ class ExoSB3VecEnv(_VecEnvBase):  # type: ignore[misc,valid-type]
     controller_params : mapping, optional
         Its parameters (None: the shipped set).
     info_keys : sequence of str
-        Env ``info`` keys copied into each copy's SB3 info.
+        Env ``info`` keys copied into each copy's SB3 info; ``"scenario"`` (not an env
+        key) gives the copy's scenario name.
     suite_seeds : sequence of int, optional
         If given, every episode's seed is drawn (uniformly, by a generator seeded by
         :meth:`seed`) from these, as :class:`~exo_gym.rl.wrappers.TuneSuiteEnv` does.
@@ -97,6 +98,10 @@ class ExoSB3VecEnv(_VecEnvBase):  # type: ignore[misc,valid-type]
                                is None else controllers.make_vector(
                                    controller, venv, params_path=False, **dict(controller_params)))
         self._suite_seeds = None if suite_seeds is None else np.asarray(suite_seeds, dtype=np.int64)
+        scenarios = getattr(base, "scenarios", None)
+        # The copies' scenario names, for info_keys' "scenario" (fixed per copy).
+        self._scenario = (None if scenarios is None or "scenario" not in self.info_keys
+                          else np.array([sc.name for sc in scenarios], dtype=object))
         self._draw = np.random.default_rng(0)
         self._obs = np.zeros((n, *venv.single_observation_space.shape))
         self._actions = np.zeros((n, N_JOINTS))
@@ -193,6 +198,8 @@ class ExoSB3VecEnv(_VecEnvBase):  # type: ignore[misc,valid-type]
         done = term | trunc
         new_obs = np.array(last_obs)
         columns = [(key, kept[key].tolist()) for key in self.info_keys if key in kept]
+        if self._scenario is not None and "scenario" not in kept:
+            columns.append(("scenario", self._scenario.tolist()))
         steps, cut = taken.tolist(), (trunc & ~term).tolist()
         infos: list[dict[str, Any]] = []
         for i in range(n):
@@ -344,6 +351,9 @@ def make_sb3_vec_env(env_id: str = DEFAULT_ENV_ID, n_envs: int = 16, seed: int |
                              "chooses it")
         s = load_suite(suite)
         check_disjoint(s)
+        if int(n_envs) < len(s.scenarios):
+            raise ValueError(f"n_envs must be at least the {len(s.scenarios)} scenarios of suite "
+                             f"{s.name!r} (one scenario per copy), got {n_envs}")
         kwargs["scenario"] = [s.scenarios[i % len(s.scenarios)] for i in range(int(n_envs))]
         suite_seeds = list(s.seeds)
     venv = gym.make_vec(env_id, num_envs=int(n_envs), **kwargs)
