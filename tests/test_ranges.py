@@ -46,7 +46,8 @@ def _block(text: str, tag: str) -> str:
 
 
 @pytest.mark.parametrize(("doc", "tag", "table"), [
-    ("faults.md", "card", R.CARD_RANGES), ("env.md", "env", R.ENV_RANGES)])
+    ("faults.md", "card", R.CARD_RANGES), ("faults.md", "params", R.fault_param_ranges()),
+    ("env.md", "env", R.ENV_RANGES)])
 def test_docs_tables_are_the_ranges(doc: str, tag: str, table: Any) -> None:
     assert _block((DOCS / doc).read_text(), tag) == R.markdown_table(table)
 

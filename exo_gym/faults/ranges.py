@@ -5,7 +5,8 @@ This module is the one place where these numbers live. The card loader
 metadata of :mod:`exo_gym.faults.params`), ``gym.make`` (:mod:`exo_gym.env.config`),
 the wearer model (:mod:`exo_gym.gait.intent`) and the documentation tables
 (``docs/faults.md``, ``docs/env.md``, checked against :func:`markdown_table` by the
-tests) all read them from here.
+tests) all read them from here; :func:`fault_param_ranges` lists the fault
+parameters' for the docs.
 
 Cuff stability bound
 --------------------
@@ -42,9 +43,11 @@ cuffs. Without the margin the default wearer diverges at zero torque from about
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 
 from exo_gym.faults._validate import NumberSchema
+from exo_gym.faults.params import PARAMS
 from exo_gym.model.anthropometry import SUBJECT_HEIGHT_M, SUBJECT_MASS_KG
 
 STRIDE_TIME_CV_MAX = 0.1
@@ -151,6 +154,29 @@ ENV_RANGES: Mapping[str, NumberSchema] = {
 """Numeric ``gym.make`` keyword arguments of ``ExoFault-v0`` / ``ExoFaultContact-v0``."""
 
 
+def fault_param_ranges() -> dict[str, NumberSchema]:
+    """Every fault parameter's range, from the field metadata of the parameter classes.
+
+    Returns
+    -------
+    dict
+        ``"<channel> <type>: params.<name>"`` (nested ones as ``coefficients.<name>``)
+        to its schema, in :data:`exo_gym.faults.params.PARAMS` order.
+    """
+    out: dict[str, NumberSchema] = {}
+
+    def add(prefix: str, cls: type) -> None:
+        for f in dataclasses.fields(cls):
+            if "nested" in f.metadata:
+                add(f"{prefix}{f.name}.", f.metadata["nested"])
+            else:
+                out[f"{prefix}{f.name}"] = f.metadata["schema"]
+
+    for (channel, ftype), cls in PARAMS.items():
+        add(f"{channel} {ftype}: params.", cls)
+    return out
+
+
 def markdown_table(ranges: Mapping[str, NumberSchema]) -> str:
     """The documentation table of ``ranges``: one row per field.
 
@@ -171,4 +197,5 @@ def markdown_table(ranges: Mapping[str, NumberSchema]) -> str:
 
 if __name__ == "__main__":  # pragma: no cover - prints the tables for the docs
     print(markdown_table(CARD_RANGES))
+    print(markdown_table(fault_param_ranges()))
     print(markdown_table(ENV_RANGES))
