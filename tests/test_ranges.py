@@ -151,6 +151,22 @@ def test_episode_at_the_cuff_bound_is_stable(action: str) -> None:
     env.close()
 
 
+def test_episode_at_the_cuff_bound_of_a_slower_control_rate_is_stable() -> None:
+    hz, k = 250.0, 5000.0
+    b = 1.0 / (R.CUFF_INV_MASS_MAX / hz) - 0.5 * k / hz  # S = 1 exactly: 52.5 N s/m
+    assert R.cuff_stability_number(k, b, 1.0 / hz) == pytest.approx(1.0)
+    env = gym.make("ExoFault-v0", control_hz=hz, cuff_stiffness_n_m=k, cuff_damping_n_s_m=b,
+                   duration=1.0, terminate_on_fall=False)
+    env.reset(seed=0)
+    for _ in range(250):
+        obs, r, *_, info = env.step(np.zeros(7))
+        assert not info["diverged"] and np.isfinite(obs).all() and np.isfinite(r)
+    env.close()
+    with pytest.raises(ValueError, match="cuff_damping_n_s_m"):
+        gym.make("ExoFault-v0", control_hz=hz, cuff_stiffness_n_m=k,
+                 cuff_damping_n_s_m=b * 1.01)
+
+
 def test_cuffs_beyond_the_stability_bound_are_refused() -> None:
     # 1000 N s/m diverges at zero torque at 1 kHz (B T lambda > 2): not a valid card.
     with pytest.raises(ScenarioError, match=r"human\.cuff_damping"):
