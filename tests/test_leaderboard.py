@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -149,8 +150,11 @@ def test_leaderboard_command_end_to_end(tmp_path: Path, capsys) -> None:
     assert md2.count("### Time walked") == 2 and f"(`{out.as_posix()}/`)" in md2
     assert f"--section {out}" in md2
     assert section(out)[0].startswith(f"## `{SYN_ID}`")
-    with pytest.raises(ValueError, match=r"--section .*no leaderboard\.csv"):
-        main([*with_section[:-1], str(tmp_path / "missing")])
+    capsys.readouterr()
+    # A bad argument: one line on stderr, exit status 2, before any work.
+    assert main([*with_section[:-1], str(tmp_path / "missing")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and re.search(r"--section .*no leaderboard\.csv", err)
 
 
 def _episodes(policies: dict[str, dict[str, float]], n_seeds: int = 4) -> pd.DataFrame:
