@@ -172,6 +172,22 @@ def test_policy_families() -> None:
         "user policies"]
 
 
+def test_claims_files_are_read_as_tables(tmp_path: Path) -> None:
+    assert site.read_claims(tmp_path) == []  # no claims file yet: nothing to show
+    (tmp_path / "claims.csv").write_text("claim,scenario,diff,low,high,verdict\n"
+                                         "tracking,knee_loe50,-0.5,-0.7,-0.3,holds\n"
+                                         "effort,knee_loe50,0.1,-0.2,0.4,not separable\n",
+                                         encoding="utf-8")
+    (tmp_path / "claims.md").write_text(CLAIMS_MD + "\n* one note\n  continued\n",
+                                        encoding="utf-8")
+    csv, md = site.read_claims(tmp_path)
+    assert csv["columns"] == ["claim", "scenario", "diff", "low", "high", "verdict"]
+    assert csv["rows"][1] == ["effort", "knee_loe50", 0.1, -0.2, 0.4, "not separable"]
+    assert [b["type"] for b in md["blocks"]] == ["heading", "paragraph", "table", "item"]
+    assert md["blocks"][2]["rows"][0] == ["tracking", "`knee_loe50`", "-0.5", "holds"]
+    assert md["blocks"][3]["text"] == "one note continued"
+
+
 def test_site_carries_tables_provenance_claims_and_traces(store: Path, built: Path) -> None:
     data = read_js(built / "data" / "results.js")
     assert [g["dir"] for g in data["grounds"]] == [store.as_posix(), (store / "contact").as_posix()]

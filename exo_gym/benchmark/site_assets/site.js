@@ -516,7 +516,8 @@
   }
   function drawFault(ep, s, joint) {
     var t = s.time, truth = s["fault_true." + joint], hat = s["fault_hat." + joint], data = [], ann = [];
-    data.push(line(t, truth || t.map(function () { return 0; }), truth ? "true fault torque" : "true fault torque (0 here)", "#c0392b", null, "N m"));
+    // fault.torque_added: what the fault (and the plant's torque disturbances) add to the command
+    data.push(line(t, truth || t.map(function () { return 0; }), "true added torque (delivered \u2212 command)" + (truth ? "" : ": 0"), "#c0392b", null, "N m"));
     if (hat) data.push(line(t, hat, "estimate", "#1f77b4", "dot", "N m"));
     else ann.push({text: "no fault estimator in this policy", showarrow: false, xref: "paper", yref: "paper", x: 0.5, y: 0.85});
     var lay = layout(joint + " fault torque (N m)", ep);
@@ -537,7 +538,7 @@
     });
     if (!tr.detected) ann.push({text: "no fault detection in this policy", showarrow: false, xref: "paper", yref: "paper", x: 0.5, y: 0.5});
     else if (!any) ann.push({text: "no FDI flag raised", showarrow: false, xref: "paper", yref: "paper", x: 0.5, y: 0.5});
-    var lay = layout("joint", ep, {yaxis: {type: "category", categoryorder: "array", categoryarray: S.joints.slice().reverse(), range: [-0.5, S.joints.length - 0.5]},
+    var lay = layout("joint", ep, {showlegend: true, yaxis: {type: "category", categoryorder: "array", categoryarray: S.joints.slice().reverse(), range: [-0.5, S.joints.length - 0.5]},
       xaxis: {title: {text: "time (s)"}, range: [t[0], t[t.length - 1]], zeroline: false}, hovermode: "closest"});
     lay.annotations = lay.annotations.concat(ann);
     Plotly.react("plot-fdi", data, lay, PLOT_CONFIG);
