@@ -25,8 +25,8 @@ def run_cli(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, s
     (["bench", "--policy", "aftc?xi1=-3", "--scenario", "nominal"], "xi1 must be > 0"),
     (["bench", "--policy", "aftc?nope=1", "--scenario", "nominal"], "unknown AFTCParams"),
     (["bench", "--policy", "sb3:no/such/agent", "--scenario", "nominal"], "no/such/agent"),
-    (["bench", "--policy", "ctc", "--scenario", "no_such_card"], "no_such_card"),
-    (["leaderboard", "--suite", "no_such_suite", "--seeds", "1", "--out", "x"], "no_such_suite"),
+    (["bench", "--policy", "ctc", "--scenario", "nominall"], "did you mean 'nominal'"),
+    (["leaderboard", "--suite", "paperr", "--seeds", "1", "--out", "x"], "did you mean 'paper'"),
 ])  # fmt: skip
 def test_bad_input_is_one_line_on_stderr_with_status_2_before_any_pool(
         capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch, tmp_path: Path,

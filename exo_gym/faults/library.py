@@ -110,8 +110,9 @@ def load_scenario(scenario: str | Path | Scenario | Mapping[str, Any]) -> Scenar
                             f"got {type(scenario).__name__}")
     card = _cards_dir("scenarios") / f"{scenario}.yaml"
     if not card.is_file():
-        raise ScenarioError(f"unknown scenario {scenario!r}; shipped: "
-                            f"{', '.join(list_scenarios())} (or pass a path to a YAML card)")
+        known = list_scenarios()
+        raise ScenarioError(f"unknown scenario {scenario!r}; {_did_you_mean(scenario, known)}"
+                            f"shipped: {', '.join(known)} (or pass a path to a YAML card)")
     return _from_card(_read_yaml(card, f"{scenario}.yaml"), f"{scenario}.yaml", scenario)
 
 
@@ -290,7 +291,8 @@ def load_suite(suite: str | Path | Mapping[str, Any]) -> Suite:
     else:
         card = _cards_dir("suites") / f"{suite}.yaml"
         if not card.is_file():
-            raise ScenarioError(f"unknown suite {suite!r}; shipped: {', '.join(list_suites())}")
+            raise ScenarioError(f"unknown suite {suite!r}; {_did_you_mean(suite, list_suites())}"
+                                f"shipped: {', '.join(list_suites())}")
         data, label, expected = _read_yaml(card, f"{suite}.yaml"), f"suite {suite}.yaml", suite
     try:
         out = Suite.from_dict(data, base)
@@ -299,3 +301,11 @@ def load_suite(suite: str | Path | Mapping[str, Any]) -> Suite:
     if expected is not None and out.name != expected:
         raise ScenarioError(f"{label}: name: must equal the file name {expected!r}")
     return out
+
+
+def _did_you_mean(name: str, known: Any) -> str:
+    """``"did you mean 'x'? "`` for the closest known name, or ""."""
+    import difflib
+
+    close = difflib.get_close_matches(name, list(known), n=1)
+    return f"did you mean {close[0]!r}? " if close else ""
