@@ -274,4 +274,5 @@ def test_a_sweep_stores_an_episode_whose_policy_raised_as_a_failure(tmp_path: Pa
     raised = got.loc[f"{factory}:make"]
     assert (raised["policy_error"], raised["fell"], raised["diverged"]) == (1.0, 1.0, 0.0)
     assert raised["time_to_fall_s"] == pytest.approx(0.030) and raised["n_steps"] == 30
+    assert raised["error"] == "FloatingPointError: gain matrix singular"
     assert (got.loc["ctc", "policy_error"], got.loc["ctc", "fell"]) == (0.0, 0.0)

@@ -174,6 +174,7 @@ def _result(record: EpisodeRecord, trace: bool) -> dict[str, Any]:
         "n_steps": record.n_steps,
         "dt": record.meta["dt"],
         "fault_onsets": [list(o) for o in record.meta["fault_onsets"]],
+        "policy_error": str(record.meta.get("policy_error", "")),
     }
     return {
         "metrics": compute_metrics(record),
