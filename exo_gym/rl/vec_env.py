@@ -363,5 +363,6 @@ def make_sb3_vec_env(env_id: str = DEFAULT_ENV_ID, n_envs: int = 16, seed: int |
     except Exception:
         venv.close()
         raise
-    env.seed(None if seed is None else int(seed))
+    if seed is not None:  # as make_vec_env: no seed, unseeded first episodes
+        env.seed(int(seed))
     return env
