@@ -322,7 +322,7 @@ def _check_loaded(p: Page) -> None:
     rows = p.labels()
     assert sorted(r.rstrip("\u2020") for r in rows) == sorted(POLICIES)
     oracle = p.page.locator("#lb-table tbody tr.oracle th").all_inner_texts()
-    assert [o.replace("\n", "") for o in oracle] == ["smc_oracle\u2020"]
+    assert len(oracle) == 1 and oracle[0].replace("\n", "").startswith("smc_oracle\u2020")
     assert p.page.locator("#walked-table tbody tr").count() == len(POLICIES)
     assert p.page.locator("#claims-body table tbody tr").count() == 2
     assert p.page.locator("#provenance-body .card pre").count() == 3  # two grounds, the site
@@ -375,7 +375,7 @@ def test_clicking_a_header_sorts_the_table_by_that_metric(browser: Any, built: P
 def test_choosing_an_episode_draws_its_trace(browser: Any, built: Path, store: Path) -> None:
     p = Page(browser, (built / "index.html").as_uri())
     data = read_js(built / "data" / "results.js")
-    for k, g in enumerate(data["grounds"]):
+    for g in data["grounds"]:
         p.page.click(f"#ground-tabs button[data-ground='{g['id']}']")
         ep = next(e for e in g["episodes"] if e["label"] == "aftc" and e["scenario"] == "nominal")
         p.page.select_option("#tr-scenario", "nominal")
@@ -397,7 +397,14 @@ def test_choosing_an_episode_draws_its_trace(browser: Any, built: Path, store: P
             ".then(d => [d.series.time, d.series['q_true.hip_l']])")
         assert np.allclose(got[0], expect["time"])
         assert np.allclose(got[1], expect["q_ref.hip_l"] + expect["err.hip_l"])
-        assert k == 0 or p.page.locator("#lb-ground").inner_text().endswith("all scenarios pooled")
+        assert f"suite {g['suite']}," in p.page.locator("#lb-ground").inner_text()  # its tab
+    # From the table: a policy's trace link shows its episode of the chosen scenario.
+    p.page.select_option("#lb-scenario", "knee_loe50")
+    p.page.click("#lb-table tr[data-label='ctc'] a.tr-link")
+    ep = next(e for e in data["grounds"][-1]["episodes"]
+              if e["label"] == "ctc" and e["scenario"] == "knee_loe50")
+    p.page.wait_for_selector(f"#trace-plots[data-episode^='{data['grounds'][-1]['id']}/"
+                             f"{ep['key']}/']", timeout=20_000)
     assert p.problems == []
 
 

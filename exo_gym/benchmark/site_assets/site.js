@@ -130,7 +130,14 @@
     var body = el("tbody");
     rows.forEach(function (r) {
       var p = r.p, tr = el("tr", {cls: p.oracle ? "oracle" : "", "data-label": p.label});
-      tr.appendChild(el("th", {scope: "row", cls: "pol", title: p.parameters || p.policy, html: breakPath(name(p))}));
+      var th = el("th", {scope: "row", cls: "pol", title: p.parameters || p.policy, html: breakPath(name(p))});
+      var ep = tracedEpisode(p.label);
+      if (ep) {
+        var a = el("a", {href: "#traces", cls: "tr-link", title: "show the trace of " + p.label + ", " + ep.scenario + ", seed " + ep.seed, text: "trace"});
+        a.onclick = function () { showTrace(ep); };
+        th.appendChild(a);
+      }
+      tr.appendChild(th);
       tr.appendChild(el("td", {cls: "fam", text: p.family}));
       tr.appendChild(el("td", {"data-value": r.rank === null || r.rank === undefined ? "" : r.rank,
         text: p.oracle ? "not ranked" : fmt(r.rank)}));
@@ -364,6 +371,18 @@
   }
 
   /* ---------- traces ---------- */
+  function tracedEpisode(label) {  // this scenario's traced episode of a policy, else its first
+    var eps = ground().episodes.filter(function (e) { return e.label === label; });
+    return eps.filter(function (e) { return e.scenario === state.scenario; })[0] || eps[0] || null;
+  }
+  function showTrace(ep) {
+    $("tr-scenario").value = ep.scenario;
+    $("tr-scenario").onchange();
+    $("tr-policy").value = ep.label;
+    $("tr-policy").onchange();
+    $("tr-seed").value = String(ep.seed);
+    $("tr-seed").onchange();
+  }
   function loadTrace(ep) {
     var id = ground().id + "/" + ep.key;
     if (!traceCache[id]) {
