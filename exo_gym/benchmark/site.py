@@ -10,14 +10,15 @@ served (``python -m http.server``); nothing is loaded from the network.
 Grounds: ``--from DIR`` is the first result set; every direct subdirectory of it that
 holds a leaderboard (``leaderboard.csv``, e.g. ``results/contact``) is another, shown
 under its own tab (``provenance.json``, written by ``exo-gym leaderboard``, is shown when
-present). Of each store the site shows the episodes of its
-leaderboard (the provenance's code version and policies), as ``section`` does.
+present). Of each store the site shows the episodes of its leaderboard: the policies of
+its ``leaderboard.csv`` run by the provenance's code version.
 
 Traces: each series of a store trace (``DIR/traces/<key_id>.npz``, see
 :data:`~exo_gym.benchmark.episode.TRACE_KEYS`) is cut into ``points / 2`` time buckets
 and keeps each bucket's minimum and maximum in their order (the envelope of a chattering
-torque survives, a smooth signal is unchanged), quantised over its own range (:data:`LEVELS`),
-delta coded and deflated (the page inflates it with the browser's ``DecompressionStream``).
+torque survives, a smooth signal is unchanged), quantised over its own range
+(:data:`LEVELS`), delta coded and deflated (the page inflates it with the browser's
+``DecompressionStream``).
 Detection and fault flags are kept exactly, as on-intervals. A trace missing from the
 store (traces are not committed) but present in the site from an earlier build under the
 same ``key_id`` (the same episode, content included) is kept.
@@ -324,7 +325,8 @@ def _ground_id(root: Path, d: Path) -> str:
 
 
 def ground_records(d: Path, prov: Mapping[str, Any], labels: Sequence[str]) -> Any:
-    """The stored episodes of a leaderboard: its code version and its policies' labels.
+    """The stored episodes of a leaderboard: its policies' labels, run by the code version
+    of its provenance.
 
     Parameters
     ----------
