@@ -208,3 +208,14 @@ def test_makefile_finds_agents_by_their_pickle_free_files() -> None:
     policies = make[make.index("POLICIES :="):make.index("\n\n", make.index("POLICIES :="))]
     assert "model.zip" not in policies
     assert "baselines/agents/*/agent.json" in policies
+
+
+def test_a_zip_alone_converts_with_its_own_algorithm(tmp_path: Path) -> None:
+    d = _agent_dir(tmp_path, "sac")
+    alone = tmp_path / "alone"
+    alone.mkdir()
+    shutil.copyfile(d / "model.zip", alone / "sac_model.zip")
+    assert export_main([str(alone / "sac_model.zip"), "--observations", "16"]) == 0
+    meta = json.loads((alone / AGENT_FILE).read_text())
+    assert meta["algo"] == "sac" and meta["policy_class"].endswith("SACPolicy")
+    assert export_main([str(tmp_path / "missing.zip")]) == 2

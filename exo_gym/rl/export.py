@@ -361,6 +361,9 @@ def convert(path: str | Path, out: str | Path | None = None, n_obs: int = 512) -
             continue
     if model is None:
         raise ValueError(f"{zip_path}: not a {'/'.join(a.upper() for a in algos)} zip")
+    # The algorithm whose policy the zip holds (another algorithm's loader may accept it).
+    algo = next((a for a in ALGORITHMS
+                 if type(model.policy) in algorithm_class(a).policy_aliases.values()), algo)
     written = export_network(model, target, algo)
     check_same_actions(model, load_network(target), n_obs)
     return written
