@@ -75,8 +75,8 @@ def quick_leaderboard_command(out: str | Path, root: str | Path = ".") -> list[s
            "2", "--duration", "4", "--out", str(out), "--no-progress"]
     for name in DEFAULT_POLICIES:
         cmd += ["--policy", name]
-    for model in sorted(Path(root).glob("baselines/agents/*/model.zip")):
-        cmd += ["--policy", f"sb3:{model.as_posix()}"]
+    for agent in sorted(Path(root).glob("baselines/agents/*/agent.json")):
+        cmd += ["--policy", f"sb3:{agent.parent.as_posix()}"]
     return cmd
 
 

@@ -70,7 +70,7 @@ class PolicySpec:
     ----------
     name : str
         A controller name for ``exo_gym.controllers.make`` (``"aftc"``...), an SB3 model
-        ``"sb3:path/to/model.zip"``, or a factory ``"package.module:function"`` called as
+        ``"sb3:path/to/agent_dir"``, or a factory ``"package.module:function"`` called as
         ``function(env, **params)``.
     params : dict
         Keyword arguments of the factory; part of the episode key via :attr:`param_hash`.
