@@ -171,7 +171,7 @@ def test_make_predict_shape_and_sb3_signature(name: str) -> None:
 
 def test_unknown_names_and_parameters_are_rejected() -> None:
     env = FakeEnv()
-    with pytest.raises(ValueError, match="unknown controller"):
+    with pytest.raises(ValueError, match="unknown policy 'lqr'"):
         C.make("lqr", env)
     with pytest.raises(ValueError, match=r"unknown .*parameter"):
         C.make("pftc", env, xi4=1.0)

@@ -331,8 +331,7 @@ def test_bad_input_names_the_parameter() -> None:
         pol.predict(obs, episode_start=[True])
     with pytest.raises(ValueError, match="mask must hold 2"):
         pol.reset(mask=[True, False, True])
-    with pytest.raises(ValueError, match="no form over copies; allowed: ctc, smc, pftc, aftc, "
-                                         "smc_oracle, pftc_oracle, aftc_oracle"):
+    with pytest.raises(ValueError, match="unknown policy 'ctc_oracle'; did you mean"):
         controllers.make_vector("ctc_oracle", venv)
     with pytest.raises(ValueError, match="num_envs"):
         controllers.make_vector("aftc", gym.make("ExoFault-v0"))
