@@ -139,3 +139,23 @@ def test_workers_register_factories_of_a_file_loaded_by_its_path(tmp_path: Path)
     finally:
         controllers.unregister("file_pd")
     pd.testing.assert_frame_equal(numbers(one), numbers(two))
+
+
+def test_the_built_in_policies_follow_the_protocol() -> None:
+    import gymnasium as gym
+
+    from exo_gym.controllers.protocol import Policy, VectorPolicy
+
+    env = gym.make("ExoFault-v0")
+    venv = gym.make_vec("ExoFault-v0", num_envs=2)
+    for name in controllers.available():
+        assert isinstance(controllers.make(name, env), Policy), name
+        assert isinstance(controllers.make_vector(name, venv), VectorPolicy), name
+    assert not isinstance(object(), Policy)
+
+
+def test_the_leaderboard_names_a_user_policy_s_source(registered: Any) -> None:
+    from exo_gym.benchmark.commands_leaderboard import policy_source
+
+    assert policy_source("test_pd") == f"user policy test_pd, source digest " \
+                                       f"{registered.source_digest()}"

@@ -189,9 +189,12 @@ def policy_source(name: str, params: dict[str, Any] | None = None,
         return (f"{t.get('algo', '?').upper()} agent{base}: {b.get('agent_steps', '?')} agent "
                 f"steps at {b.get('agent_hz', '?')} Hz ({b.get('env_steps', '?')} env steps, "
                 f"{b.get('wall_time_s', '?')} s wall), trained on suite {b.get('suite', '?')}")
-    if ":" in name:
-        return "user factory"
     from exo_gym import controllers
+
+    if name not in controllers.available():
+        entry = controllers.lookup(name)
+        digest = entry.source_digest()
+        return f"user policy {name}" + (f", source digest {digest}" if digest else "")
     from exo_gym.controllers.params import params_dir, read_param_file
 
     pp = params.get("params_path") if params is not None else None

@@ -18,6 +18,7 @@ from exo_gym.benchmark.record import EpisodeRecord
 from exo_gym.benchmark.runner import rollout, rollout_vector
 from exo_gym.benchmark.spec import SB3_PREFIX, PolicySpec
 from exo_gym.controllers import registered_ground
+from exo_gym.controllers.protocol import Policy, VectorPolicy
 
 DEFAULT_ENV_ID = "ExoFault-v0"
 
@@ -53,7 +54,7 @@ def make_env(scenario: Any, env_kwargs: Mapping[str, Any] | None = None,
     return gym.make(env_id, scenario=scenario, disable_env_checker=True, **dict(env_kwargs or {}))
 
 
-def make_policy(spec: PolicySpec, env: Any) -> Any:
+def make_policy(spec: PolicySpec, env: Any) -> Policy:
     """Build the policy a spec names, for ``env``.
 
     Parameters
@@ -237,7 +238,7 @@ def batchable(spec: PolicySpec, env_id: str = DEFAULT_ENV_ID,
     return controllers.lookup(spec.name).vector_factory is not None
 
 
-def make_vector_policy(spec: PolicySpec, venv: Any) -> Any:
+def make_vector_policy(spec: PolicySpec, venv: Any) -> VectorPolicy:
     """The policy a spec names, over the copies of a vector env (see :func:`batchable`).
 
     Returns

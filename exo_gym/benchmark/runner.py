@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from exo_gym.benchmark.record import BatchRecorder, EpisodeRecord, Recorder
+from exo_gym.controllers.protocol import Policy, VectorPolicy
 from exo_gym.joints import JOINT_NAMES
 
 FaultOnset = tuple[str, float, str, str]
@@ -82,7 +83,7 @@ def _scenario_name(env: Any) -> str:
 
 
 def rollout(
-    policy: Any,
+    policy: Policy,
     env: Any,
     seed: int,
     record_diagnostics: bool = True,
@@ -94,10 +95,10 @@ def rollout(
 
     Parameters
     ----------
-    policy : object
-        ``reset(seed)``, ``predict(obs, state, episode_start, deterministic) -> (action,
-        state)``; optionally ``diagnostics() -> dict``, ``observe_info(info)`` and
-        ``uses_ground_truth``.
+    policy : Policy
+        :class:`exo_gym.controllers.protocol.Policy`: ``reset(seed)``, ``predict(obs,
+        state, episode_start, deterministic) -> (action, state)``, ``diagnostics() ->
+        dict``; optionally ``observe_info(info)`` and ``uses_ground_truth``.
     env : gymnasium.Env
         An ``ExoFault-v0``-compatible env (see the ``info`` contract).
     seed : int
@@ -235,7 +236,7 @@ def _episode_meta(policy: Any, base: Any, scenario: str, seed: int, onsets: list
 
 
 def rollout_vector(
-    policy: Any,
+    policy: VectorPolicy,
     venv: Any,
     seeds: Any,
     record_diagnostics: bool = True,
@@ -246,8 +247,9 @@ def rollout_vector(
 
     Parameters
     ----------
-    policy : object
-        A policy over the copies: ``reset()``, ``predict(obs (n, n_obs), state,
+    policy : VectorPolicy
+        A policy over the copies (:class:`exo_gym.controllers.protocol.VectorPolicy`):
+        ``reset()``, ``predict(obs (n, n_obs), state,
         episode_start (n,)) -> (actions (n, 7), state)``; optionally ``diagnostics()``
         (values with a leading axis of copies), ``observe_info(batched info)`` (after
         each step), ``uses_ground_truth`` and ``diagnostics_none_as_nan`` (keys whose NaN

@@ -36,10 +36,13 @@ class Policy(Protocol):
     Attributes
     ----------
     name : str
-        Short name; the leaderboard label of the policy unless the spec gives one.
+        Short name; the leaderboard label of the policy unless the spec gives one (a
+        class attribute or an instance attribute).
     """
 
-    name: str
+    @property
+    def name(self) -> str:
+        """Short name of the policy."""
 
     def reset(self, seed: int | None = None) -> None:
         """Clear the policy's state at the start of an episode (same seed as the env)."""
@@ -73,7 +76,9 @@ class Policy(Protocol):
 class VectorPolicy(Protocol):
     """A policy's form over the ``n`` copies of a vector env (see the module docstring)."""
 
-    name: str
+    @property
+    def name(self) -> str:
+        """Short name of the policy."""
 
     def reset(self, seed: int | None = None, mask: np.ndarray | None = None) -> None:
         """Reset every copy, or the copies where ``mask`` (shape (n,), bool) is True."""
