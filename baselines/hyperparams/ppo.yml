@@ -77,3 +77,31 @@ ExoFault-v0-residual-smc:
     activation_fn: tanh
     log_std_init: -1.0
     ortho_init: true
+
+# The residual PFTC agent's recipe on the batched vector env (exo_gym.rl.make_sb3_vec_env):
+# 18 copies, each of the tune suite's 9 scenarios twice, stepped together; about the same
+# transitions per rollout as the single-env entries (18 x 114 = 2052 against 2048).
+ExoFault-v0-residual-vec:
+  n_timesteps: 100000
+  policy: MlpPolicy
+  agent_hz: 100
+  residual: {fraction: 0.1, controller: pftc}
+  normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
+  env_kwargs: {duration: 10.0}
+  suite: tune
+  n_envs: 18
+  vec_env: true
+  n_steps: 114
+  batch_size: 76
+  n_epochs: 10
+  learning_rate: 3.0e-4
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  max_grad_norm: 0.5
+  policy_kwargs:
+    net_arch: {pi: [64, 64], vf: [64, 64]}
+    activation_fn: tanh
+    log_std_init: -1.0
+    ortho_init: true
