@@ -10,6 +10,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
+from test_identity import FACTORY
 
 PYPROJECT = """
 [build-system]
@@ -21,31 +22,11 @@ name = "exo-gym-test-mypkg"
 version = "0.0.1"
 
 [project.entry-points."exo_gym.policies"]
-mypd = "mypkg.pd:make_pd"
+mypd = "mypkg.pd:make"
 """
 
-PD = """
-class PD:
-    name = "mypd"
-
-    def __init__(self, env, kp={kp}):
-        self.s = env.unwrapped.observation_structure
-        self.kp = kp
-
-    def reset(self, seed=None):
-        pass
-
-    def predict(self, obs, state=None, episode_start=None, deterministic=True):
-        e = obs[self.s["q_ref"]] - obs[self.s["q"]]
-        return self.kp * e - 0.1 * self.kp * obs[self.s["dq"]], None
-
-    def diagnostics(self):
-        return {{}}
-
-
-def make_pd(env, kp={kp}):
-    return PD(env, kp)
-"""
+PD = FACTORY.replace('name = "my_pd"', 'name = "mypd"')
+"""The identity tests' PD factory (``make(env, kp)``), named ``mypd``."""
 
 
 def _install(src: Path, target: Path) -> None:
