@@ -235,7 +235,7 @@ class _Spy:
 
     def predict(self, obs: np.ndarray, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[np.ndarray, Any]:
-        assert obs.shape == (38,)
+        assert obs.shape == (39,)
         self.starts.append(bool(episode_start[0]))
         self.state_in.append(state)
         return np.zeros(7, dtype=np.float32), len(self.starts)
@@ -258,7 +258,7 @@ def test_one_copy_adapters_hand_the_single_policy_what_the_env_gives() -> None:
     assert np.isnan(rec["diag.later"][:2]).all() and (rec["diag.later"][2:] == 1.0).all()
     venv = OneCopyVectorEnv(env)
     obs, info = venv.reset(seed=[7])
-    assert len(obs) == 1 and obs[0].shape == (38,) and type(info) is OneCopy
+    assert len(obs) == 1 and obs[0].shape == (39,) and type(info) is OneCopy
     assert info["time"] == (info.mapping["time"],)
     policy = OneCopyPolicy(_Spy(), seed=7)
     policy.reset()

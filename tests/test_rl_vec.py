@@ -97,7 +97,7 @@ def test_action_spaces_and_errors() -> None:
     assert env.action_space == unit_box()  # symmetric, float32: no SB3 checker warning
     lim = gym.make("ExoFault-v0").unwrapped.torque_limits
     obs = env.reset()
-    assert obs.shape == (2, 38)
+    assert obs.shape == (2, 39)
     _, _, _, infos = env.step(np.array([[1.0] * 7, [-0.5] * 7], dtype=np.float32))
     assert infos[0]["time"] == pytest.approx(0.001)
     np.testing.assert_array_equal(infos[0]["torque_command"], lim)  # a = 1: the limits

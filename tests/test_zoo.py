@@ -82,6 +82,6 @@ def test_rl_zoo3_trains_from_a_committed_file(tmp_path: Path, name: str) -> None
     from stable_baselines3 import PPO
 
     model = PPO.load(run / "ExoFault-v0.zip", device="cpu")  # the test's own output
-    assert model.observation_space.shape == (38,)
+    assert model.observation_space.shape == (39,)
     assert model.action_space.shape == (7,) and float(model.action_space.high[0]) == 1.0
     assert model.num_timesteps >= 256

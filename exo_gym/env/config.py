@@ -24,7 +24,7 @@ from exo_gym.model.anthropometry import Subject
 GROUNDS = ("pinned", "contact")
 BALANCE = ("none", "simbicon")
 DOUBLE_SUPPORT = ("shared", "pinned")
-HEEL_STRIKE = ("clock", "event")
+HEEL_STRIKE = ("event", "clock", "contact")
 RENDER_MODES = (None, "rgb_array")
 
 
@@ -97,11 +97,13 @@ class EnvConfig:
         ``"pinned"``: the designed reference and the pinned model of one foot, handed
         over in the middle of double support.
     heel_strike : str
-        Pinned ground only: what passes the stance. ``"clock"`` (default): the
-        reference's heel strikes (0 % and 50 % of the stride), the landing foot placed
-        flat and loaded at once. ``"event"``: the swing foot's touchdown, where it is,
-        then double support as a closed chain with the load handed over as designed,
-        until the trailing foot's load reaches zero (:mod:`exo_gym.env.stance_events`).
+        What passes the stance. Pinned ground: ``"event"`` (default) the swing foot's
+        touchdown, where it is, then double support as a closed chain with the load
+        handed over as designed, until the trailing foot's load reaches zero
+        (:mod:`exo_gym.env.stance_events`); ``"clock"`` the reference's heel strikes
+        (0 % and 50 % of the stride), the landing foot placed flat and loaded at once
+        (the plant of earlier releases, kept for comparison). Contact ground:
+        ``"contact"``, its only value and its default (the feet touch down by contact).
     simbicon_cd : float
         Swing-hip placement gain (rad/m) on the CoM position error, in [0, 5].
     simbicon_cv : float
@@ -143,7 +145,7 @@ class EnvConfig:
     fall_trunk_pitch_deg: float = 45.0
     balance: str = "none"
     double_support: str = "shared"
-    heel_strike: str = "clock"
+    heel_strike: str = "event"
     simbicon_cd: float = 0.5
     simbicon_cv: float = 0.3
     simbicon_torso_gain: float = 1.0
@@ -317,14 +319,19 @@ def make_config(**kwargs: Any) -> EnvConfig:
     if unknown:
         raise ValueError(f"ExoFault-v0 got unknown keyword argument(s) {unknown}; "
                          f"allowed: {', '.join(sorted(names))}")
-    cfg = EnvConfig(**{k: _value(k, v) for k, v in kwargs.items()})
+    values = {k: _value(k, v) for k, v in kwargs.items()}
+    contact = values.get("ground", EnvConfig.ground) != "pinned"
+    if contact:
+        values.setdefault("heel_strike", "contact")
+    cfg = EnvConfig(**values)
     ratio = cfg.physics_hz / cfg.control_hz
     if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
         raise ValueError(
             f"physics_hz / control_hz must be a whole number >= 1 (the control period must be "
             f"a whole number of physics steps), got {cfg.physics_hz:g} / {cfg.control_hz:g} "
             f"= {ratio:g}")
-    if cfg.heel_strike != "clock" and cfg.ground != "pinned":
-        raise ValueError(f"heel_strike={cfg.heel_strike!r} is for ground='pinned'; the contact "
-                         "ground's feet touch down by contact")
+    if (cfg.heel_strike == "contact") != contact:
+        allowed = "'contact'" if contact else "'event' or 'clock'"
+        raise ValueError(f"heel_strike on ground={cfg.ground!r} must be {allowed}, got "
+                         f"{cfg.heel_strike!r}")
     return cfg
