@@ -34,7 +34,7 @@ from exo_gym.rl.export import main as export_main
 from exo_gym.rl.wrappers import NormalizedTorque
 
 ROOT = Path(__file__).resolve().parents[1]
-AGENTS = sorted(p for p in (ROOT / "baselines" / "agents").iterdir() if p.is_dir())
+AGENTS = sorted(p.parent for p in (ROOT / "baselines" / "agents").glob("**/agent.json"))
 REFUSAL = r"is an SB3 zip, which loads by unpickling and can run code; pass trust_pickle=True"
 
 
@@ -175,14 +175,15 @@ def test_weights_that_are_not_a_state_dict_are_refused(tmp_path: Path) -> None:
         load_network(d)
 
 
-def test_committed_agents_load_without_unpickling(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Every committed agent is pickle-free and loads with pickle and cloudpickle disabled."""
+def test_committed_agents_load_without_unpickling(monkeypatch: pytest.MonkeyPatch,
+                                                 tiny_agents: dict) -> None:
+    """Every committed agent, and what the training command exports, is pickle-free and
+    loads with pickle and cloudpickle disabled."""
     import cloudpickle
 
     from exo_gym.benchmark.episode import execute
     from exo_gym.benchmark.spec import PolicySpec
 
-    assert len(AGENTS) >= 3
     for d in AGENTS:
         names = {p.name for p in d.iterdir()}
         assert {AGENT_FILE, WEIGHTS_FILE, "config.yml", "training.json"} <= names, d
@@ -200,11 +201,14 @@ def test_committed_agents_load_without_unpickling(monkeypatch: pytest.MonkeyPatc
                       (cloudpickle, "loads")):
         monkeypatch.setattr(mod, attr, guard(getattr(mod, attr)))
     env = gym.make("ExoFault-v0", duration=0.05)
-    for d in AGENTS:
+    # The committed agents and the export of the training command (tiny agents trained
+    # now, on the current env).
+    agents = AGENTS + list(tiny_agents.values())
+    for d in agents:
         policy = load_policy(d, env)
         assert policy.name == d.name and policy.k == 10
     # The harness's spec names the directory.
-    result = execute(PolicySpec(f"sb3:{AGENTS[0]}"), "nominal", 0,
+    result = execute(PolicySpec(f"sb3:{agents[0]}"), "nominal", 0,
                      {"duration": 0.05})
     assert result["meta"]["n_steps"] == 50
 

@@ -207,12 +207,11 @@ def test_rollout_vector_records_equal_rollout(name: str, opts: dict[str, Any]) -
 
 
 @pytest.mark.parametrize("agent", ["sac_pure", "ppo_residual_pftc"])
-def test_rollout_vector_of_an_agent_equals_rollout(agent: str) -> None:
+def test_rollout_vector_of_an_agent_equals_rollout(agent: str, tiny_agents: dict) -> None:
     """A trained agent over copies (pure, and residual on a controller over copies)."""
-    pytest.importorskip("stable_baselines3")
     from exo_gym.rl import load_policy, load_policy_vector
 
-    path = Path(__file__).resolve().parents[1] / "baselines" / "agents" / agent
+    path = tiny_agents[agent]
     cards = [_card("paper", 0.5, onset=0.2), _card("nominal", 0.4), _card("hip_bias", 0.3,
                                                                           onset=0.1)]
     _compare_rollouts(lambda v: load_policy_vector(path, v), lambda e: load_policy(path, e),

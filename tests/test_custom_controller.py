@@ -26,7 +26,6 @@ from exo_gym.controllers.registry import load_file_module
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "docs" / "examples" / "my_pd.py"
-AGENT = ROOT / "baselines" / "agents" / "sac_pure"
 
 
 # ============================================================== the tutorial's example
@@ -109,10 +108,10 @@ def test_render_takes_a_file_factory_with_parameters(tmp_path: Path) -> None:
     assert len(frames) == 1 + 100 // 20 and frames[0].shape[:2] == (48, 64)
 
 
-def test_render_takes_a_trained_agent(tmp_path: Path) -> None:
-    pytest.importorskip("stable_baselines3")
+def test_render_takes_a_trained_agent(tmp_path: Path, tiny_agents: dict) -> None:
     out = tmp_path / "agent.gif"
-    assert main(["render", "--policy", f"sb3:{AGENT}", "--duration", "0.04", "--fps", "50",
+    agent = tiny_agents["sac_pure"]
+    assert main(["render", "--policy", f"sb3:{agent}", "--duration", "0.04", "--fps", "50",
                  "--width", "64", "--height", "48", "--out", str(out)]) == 0
     assert len(imageio.mimread(out)) == 1 + 40 // 20
 

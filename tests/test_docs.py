@@ -88,8 +88,8 @@ def _check_tune(workdir: Path, out: str) -> None:
 def _check_render(workdir: Path, out: str) -> None:
     import imageio.v2 as imageio
 
-    # 1 s at 10 frames/s: the first frame, then one every 100 steps of the 1000.
-    assert len(imageio.mimread(workdir / "scratch" / "my_pd.gif")) == 11
+    # 0.4 s at 10 frames/s: the first frame, then one every 100 steps of the 400.
+    assert len(imageio.mimread(workdir / "scratch" / "my_pd.gif")) == 5
 
 
 def _check_leaderboard(workdir: Path, out: str) -> None:

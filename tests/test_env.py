@@ -177,11 +177,13 @@ def test_bound_zmp_readers_equal_the_reference_formulas_bit_for_bit(stance: str)
     env = gym.make("ExoFault-v0", scenario="paper").unwrapped
     obs, _ = env.reset(seed=1)
     ph = env.physics
+    # Single support: the one-foot readers (both feet's are tested in test_closed_chain).
     rng = np.random.default_rng(5)
     checked = 0
     for _ in range(700):
         obs, _, _, _, info = env.step(ctc_action(env, obs) + rng.normal(0, 5, 7))
-        if ph.stance != stance or info["stance_switched"]:
+        if (ph.stance != stance or info["stance_switched"] or info["double_support"]
+                or np.any(info["landing"])):  # a landing step reads the closed chain
             continue
         mb, cop = info["zmp"], info["zmp_cop"]
         ref_mb, ref_cop = zmp.zmp_multibody(ph.chain, ph.data), zmp.zmp_cop(ph.chain, ph.data)[0]
@@ -244,7 +246,8 @@ def test_env_plant_accelerations_match_the_nominal_model(stance: str) -> None:
 
     from exo_gym.joints import range_rad
 
-    env = gym.make("ExoFault-v0", **QUIET).unwrapped
+    # The open chain of single support (the closed chain: tests/test_closed_chain.py).
+    env = gym.make("ExoFault-v0", heel_strike="clock", **QUIET).unwrapped
     env.reset(seed=0)
     ph = env.physics
     if ph.stance != stance:

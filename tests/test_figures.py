@@ -96,7 +96,10 @@ def test_the_frame_is_the_simulated_stance_ankle_on_the_pinned_ground() -> None:
     from exo_gym import controllers
     from exo_gym.benchmark.stance_frame import gait_geometry
 
-    env = gym.make("ExoFault-v0", scenario="nominal", duration=1.3, disable_env_checker=True)
+    # The clock switch: the pinned foot is the foot whose heel strike began the half
+    # stride at every row (with heel_strike="event" it trails through double support).
+    kw = {"duration": 1.3, "heel_strike": "clock"}
+    env = gym.make("ExoFault-v0", scenario="nominal", disable_env_checker=True, **kw)
     u = env.unwrapped
     policy = controllers.make("ctc", u)
     obs, _ = env.reset(seed=0)
@@ -113,7 +116,7 @@ def test_the_frame_is_the_simulated_stance_ankle_on_the_pinned_ground() -> None:
             rows[k].append(info[k])
     env.close()
     trace = {k: np.asarray(v, dtype=float) for k, v in rows.items()}
-    g = gait_geometry("ExoFault-v0", {"duration": 1.3}, "nominal", 0)
+    g = gait_geometry("ExoFault-v0", kw, "nominal", 0)
     assert g is not None
     f = stance_frame(trace, g)
     assert np.abs(f["origin"] - np.asarray(ankles)).max() < 1e-9

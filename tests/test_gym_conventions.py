@@ -37,14 +37,19 @@ def test_pinned_model_follows_the_stance() -> None:
     env = gym.make("ExoFault-v0", duration=1.0, interaction=False, terminate_on_fall=False)
     u = env.unwrapped
     env.reset(seed=0)
-    assert u.model is u.physics.chains["right"].model  # type: ignore[attr-defined]
+    # The walk starts at the right heel strike, both feet down, the left one pinned.
+    assert u.model is u.physics.chains["left"].model  # type: ignore[attr-defined]
+    from exo_gym import controllers
+
+    policy = controllers.make("ctc", u)
+    obs, _ = env.reset(seed=0)
     for _ in range(1000):
-        *_, info = env.step(np.zeros(7))
+        obs, *_, info = env.step(policy.predict(obs)[0])
         if info["stance_switched"]:
             break
-    assert info["stance_switched"] and info["stance"] == "left"
-    assert u.model is u.physics.chains["left"].model  # type: ignore[attr-defined]
-    assert u.data is u.physics.datas["left"]  # type: ignore[attr-defined]
+    assert info["stance_switched"] and info["stance"] == "right"
+    assert u.model is u.physics.chains["right"].model  # type: ignore[attr-defined]
+    assert u.data is u.physics.datas["right"]  # type: ignore[attr-defined]
     env.close()
 
 

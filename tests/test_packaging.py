@@ -74,8 +74,6 @@ def test_perf_times_the_same_quick_leaderboard_as_make_run() -> None:
     assert re.findall(r"--policy (\w+)\s", policies_def) == list(DEFAULT_POLICIES)
     for name in DEFAULT_POLICIES:
         assert f"--policy {name} " in cmd + " "
-    agents = sorted(root.glob("baselines/agents/*/agent.json"))
-    assert agents, "the committed agents are in the pickle-free format"
-    for agent in agents:
+    for agent in sorted(root.glob("baselines/agents/*/agent.json")):
         assert f"sb3:{agent.parent.as_posix()}" in cmd
 

@@ -217,7 +217,10 @@ def _rollouts_agree(agent: Path, scenario: str, seed: int) -> dict[str, Any]:
 
     spec, _, model_path, _ = read_agent(agent)
     kwargs = {"scenario": scenario, "duration": 0.5, "disable_env_checker": True}
-    policy = load_policy(model_path, gym.make("ExoFault-v0", **kwargs))
+    # The policy runs on the env it was built on: the nominal model's double-support
+    # split is that env's (its core sets it at every step).
+    env = gym.make("ExoFault-v0", **kwargs)
+    policy = load_policy(model_path, env)
     wrapped = make_agent_env(gym.make("ExoFault-v0", **kwargs), spec.agent_hz,
                              spec.residual_fraction, spec.controller, spec.controller_params)
     obs, _ = wrapped.reset(seed=seed)
@@ -228,7 +231,6 @@ def _rollouts_agree(agent: Path, scenario: str, seed: int) -> dict[str, Any]:
         rewards.append(r)
         if term or trunc:
             break
-    env = gym.make("ExoFault-v0", **kwargs)
     rec = rollout(policy, env, seed)
     k = policy.k
     h_obs, h_rew = rec.data["obs"], rec.data["reward"]

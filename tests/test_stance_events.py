@@ -141,11 +141,13 @@ def test_vector_copies_give_the_single_env_bits() -> None:
         for i in range(2):
             a, _ = singles[i].predict(single[i])
             assert np.array_equal(action[i], a)
-        obs, _, _, _, info = venv.step(action)
+        obs, reward, _, _, info = venv.step(action)
         lifts += int(np.sum(info["stance_switched"]))
         for i in range(2):
-            single[i] = envs[i].step(action[i])[0]
-            assert np.array_equal(obs[i], single[i])
+            single[i], r_i, _, _, info_i = envs[i].step(action[i])
+            assert np.array_equal(obs[i], single[i]) and reward[i] == r_i
+            for key in ("com", "zmp", "zmp_cop", "zmp_margin", "swing_clearance_m"):
+                assert np.array_equal(info[key][i], info_i[key]), key
     assert lifts >= 4
     venv.close()
 
@@ -161,5 +163,59 @@ def test_late_foot_descends_from_rest_without_a_step() -> None:
 def test_heel_strike_argument_is_checked() -> None:
     with pytest.raises(ValueError, match="heel_strike must be one of"):
         gym.make("ExoFault-v0", heel_strike="sometimes")
-    with pytest.raises(ValueError, match="heel_strike='event' is for ground='pinned'"):
+    with pytest.raises(ValueError, match="heel_strike on ground='contact' must be 'contact'"):
         gym.make("ExoFault-v0", ground="contact", heel_strike="event")
+    with pytest.raises(ValueError, match="heel_strike on ground='pinned' must be 'event' or"):
+        gym.make("ExoFault-v0", heel_strike="contact")
+    assert gym.make("ExoFault-v0").unwrapped.config.heel_strike == "event"
+    assert gym.make("ExoFaultContact-v0").unwrapped.config.heel_strike == "contact"
+
+
+@pytest.mark.parametrize("pitch", [-0.02, 0.01])
+def test_the_stance_ankle_offset_keeps_the_posture_in_the_world(pitch: float) -> None:
+    """A root foot pitched by p with the stance ankle at q + PITCH_TO_ANKLE p poses every
+    body above the ankle in the world as the flat foot with the ankle at q does."""
+    import mujoco
+
+    from exo_gym.env.stance_events import PITCH_TO_ANKLE
+    from exo_gym.joints import leg_indices
+
+    env = gym.make("ExoFault-v0").unwrapped
+    env.reset(seed=0)
+    rng = np.random.default_rng(3)
+    for side in ("right", "left"):
+        chain = env.physics.chains[side]
+        data = mujoco.MjData(chain.model)
+        q = rng.uniform(-0.3, 0.3, 7)
+        chain.set_root_pose(0.0, 0.0, 0.0)
+        chain.set_state(data, q, np.zeros(7))
+        mujoco.mj_kinematics(chain.model, data)
+        flat = data.xmat.copy()
+        chain.set_root_pose(0.0, 0.0, pitch)
+        q2 = q.copy()
+        q2[leg_indices(side)[2]] += PITCH_TO_ANKLE * pitch
+        chain.set_state(data, q2, np.zeros(7))
+        mujoco.mj_kinematics(chain.model, data)
+        above = [b for b in range(2, chain.model.nbody) if b != chain.model.nbody - 1]
+        np.testing.assert_allclose(data.xmat[above], flat[above], atol=1e-12)
+        chain.set_root_pose(0.0, 0.0, 0.0)
+
+
+def test_landing_pitch_does_not_add_up_over_strides() -> None:
+    """CTC on nominal for 10 s (9 strides): every foot lands within 1 mrad of flat and the
+    tracking error of the last two strides is no larger than that of the first two."""
+    env = gym.make("ExoFault-v0", scenario="nominal", duration=10.0)
+    pol = controllers.make("ctc", env)
+    obs, _ = env.reset(seed=0)
+    pitch, err = [], []
+    while True:
+        obs, _, term, trunc, info = env.step(pol.predict(obs)[0])
+        err.append(np.abs(info["q_true"] - info["q_ref"]).max())
+        if np.any(info["landing"]):
+            pitch.append(info["landing"][1])
+        if term or trunc:
+            break
+    assert not info["fell"] and len(err) == 10000 and len(pitch) >= 16
+    assert np.abs(pitch).max() <= 1e-3
+    stride = 1100
+    assert max(err[-2 * stride:]) <= 1.2 * max(err[:2 * stride])

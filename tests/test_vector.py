@@ -13,6 +13,7 @@ from gymnasium.vector import SyncVectorEnv
 from gymnasium.vector.utils import batch_space
 
 import exo_gym  # noqa: F401
+from exo_gym import controllers
 from exo_gym.env import kernels
 from exo_gym.env.batch import OUTPUTS, PhysicsBatch
 from exo_gym.env.core import model_index
@@ -23,6 +24,7 @@ from exo_gym.env.rewards import SCALES, RewardTerms
 from exo_gym.env.vector import ExoFaultVectorEnv, make_exo_vector_env
 from exo_gym.env.zmp import zmp_cop, zmp_multibody
 from exo_gym.faults import Scenario, list_scenarios, load_scenario
+from exo_gym.joints import SIDES
 
 KP = np.array([300.0, 400.0, 300.0, 150.0, 300.0, 150.0, 300.0])
 KD = KP / 20
@@ -126,7 +128,7 @@ Shaper = Callable[[int, np.ndarray, np.ndarray], np.ndarray]
 
 
 def compare_with_sync(n: int, steps: int, seed: int = 5, shape: Shaper | None = None,
-                      policy: Callable[..., np.ndarray] = pd_action,
+                      policy: Callable[..., np.ndarray] | str = pd_action,
                       **kwargs: Any) -> dict[str, Any]:
     """Step ExoFaultVectorEnv and SyncVectorEnv of ExoFaultEnv side by side, all equal.
 
@@ -134,6 +136,12 @@ def compare_with_sync(n: int, steps: int, seed: int = 5, shape: Shaper | None = 
     run covered: per step the resetting mask, stances, flags, fault activity.
     """
     vec = ExoFaultVectorEnv(n, **kwargs)
+    if isinstance(policy, str):  # a controller over the copies, reset with each copy
+        ctl = controllers.make_vector(policy, vec)
+
+        def policy(obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+            action, _ = ctl.predict(obs, episode_start=resetting)
+            return action + rng.normal(0.0, 2.0, action.shape)
     scenarios = kwargs.get("scenario", "nominal")
     per_copy = scenarios if isinstance(scenarios, list) else [scenarios] * n
     ref = SyncVectorEnv([lambda sc=sc: ExoFaultEnv(**{**kwargs, "scenario": sc})
@@ -201,7 +209,8 @@ def test_vector_equals_sync_vector_env_past_fault_onset() -> None:
     """tune_paper (state-dependent actuator faults at 2.5 s, torque noise, perturbed
     plants): equal bit for bit through stance switches, 100 steps of active faults, the
     autoreset that clears them and 100 steps of the next episode."""
-    log = compare_with_sync(3, 2700, policy=ctc_action, scenario="tune_paper", duration=2.6)
+    log = compare_with_sync(3, 2700, policy="ctc", scenario="tune_paper", duration=2.6,
+                            terminate_on_fall=False)
     assert not log["term"].any() and log["trunc"][2599].all()
     assert not log["fault"][:2500].any()
     assert log["fault"][2500:2600].all() and not log["fault"][2600:].any()
@@ -729,8 +738,8 @@ def test_divergence_of_one_copy_ends_it_alone(bad: float) -> None:
     diverged_at = None
     for step in range(60):
         if step == 20:
-            assert vec.envs[1].physics.stance == "right"
-            vec.core.plants.views[0].qvel[1] = bad
+            side = SIDES.index(vec.envs[1].physics.stance)
+            vec.core.plants.views[side].qvel[1] = bad
             ref.envs[1].unwrapped.physics.data.qvel[:] = bad
         a = pd_action(obs, rng)
         out, out_r = vec.step(a), ref.step(a)

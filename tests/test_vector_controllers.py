@@ -242,7 +242,8 @@ def test_a_diverged_copy_restarts_alone() -> None:
     starts = ended = np.zeros(3, dtype=bool)
     for k in range(80):
         if k == 20:
-            venv.unwrapped.core.plants.views[0].qvel[1] = 1e6
+            side = venv.unwrapped.core.stance[1]
+            venv.unwrapped.core.plants.views[side].qvel[1] = 1e6
         action, _ = vec.predict(obs, episode_start=starts)
         for j, i in enumerate((0, 2)):
             assert _same(action[i], singles[j].predict(single_obs[j])[0]), (k, i)

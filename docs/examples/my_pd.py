@@ -53,7 +53,7 @@ class PD:
 
     def predict(self, obs: np.ndarray, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[np.ndarray, Any]:
-        """Torques (N m, shape (7,)) for one observation (shape (38,))."""
+        """Torques (N m, shape (7,)) for one observation (shape (39,))."""
         s = self.obs_slices
         q, dq = obs[s["q"]], obs[s["dq"]]
         stance = "right" if obs[s["stance"]][0] > 0.5 else "left"
@@ -92,7 +92,7 @@ class PDVector:
 
     def predict(self, obs: np.ndarray, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[np.ndarray, Any]:
-        """Torques (N m, shape (n, 7)) for observations of shape (n, 38)."""
+        """Torques (N m, shape (n, 7)) for observations of shape (n, 39)."""
         if episode_start is not None and np.any(episode_start):
             self.reset(mask=episode_start)
         s = self.obs_slices

@@ -9,7 +9,12 @@ that frame.
 Frame. The foot whose heel strike began the current half stride of the reference
 (the right foot for gait phase in [0, 0.5), the left in [0.5, 1)): on ``ExoFault-v0``
 that is the pinned stance foot throughout (stance passes at each heel strike of the
-reference), and it is the foot the designed ZMP is written relative to. A row's ZMP and
+reference), and it is the foot the designed ZMP is written relative to. With the
+event-driven stance (``heel_strike="event"``, the default) the pinned foot trails
+through double support, but the frame's foot is still the front one: the frame is the
+same once both feet carry load, and a foot that lands after the reference's heel strike
+is framed at the trailing foot until it carries load (the few control periods it is
+late). A row's ZMP and
 support are read at the instant its step started from (``docs/env.md``), one control
 period before the row's time, so the phase is taken there: on the row of a heel strike
 they still belong to the foot that was stance. Its ankle is

@@ -53,7 +53,7 @@ class Policy(Protocol):
 
         Parameters
         ----------
-        obs : ndarray, shape (38,)
+        obs : ndarray, shape (39,) or (38,)
             The env's observation (``env.unwrapped.observation_structure``).
         state, episode_start
             SB3's recurrent-state arguments (unused by memoryless policies).
@@ -85,7 +85,8 @@ class VectorPolicy(Protocol):
 
     def predict(self, obs: np.ndarray, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[np.ndarray, Any]:
-        """Torques ``(n, 7)`` (N m) for observations ``(n, 38)``."""
+        """Torques ``(n, 7)`` (N m) for observations ``(n, 39)`` (``(n, 38)`` with
+        ``heel_strike="clock"``)."""
 
     def diagnostics(self) -> dict[str, Any]:
         """Internal signals of the last step, each with a leading axis of length ``n``."""

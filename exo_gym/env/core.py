@@ -332,6 +332,7 @@ class _DataPlants:
     def __init__(self, copy: EnvCopy) -> None:
         self.copy = copy
         self.views: list[_Views] = []
+        self._kept: dict[int, tuple[mujoco.MjModel, mujoco.MjData]] = {}
         self.bind(0)
 
     def bind(self, i: int) -> None:
@@ -373,8 +374,20 @@ class _DataPlants:
         self.copy.physics.lift_off()
 
     def enforce(self, i: int) -> None:
-        """Project the closed chain's state onto the loop."""
-        self.copy.physics.enforce()
+        """Project the closed chain's state onto the loop (positions and velocities only:
+        the derived fields and warnings stay those of the step, as over copies, so the
+        step's readings are the same bits on one ``MjData`` and in a batch)."""
+        ph = self.copy.physics
+        m, d = ph.model, ph.data
+        keep = self._kept.get(id(m))
+        if keep is None or keep[0] is not m:
+            keep = self._kept[id(m)] = (m, mujoco.MjData(m))
+        mujoco.mj_copyData(keep[1], m, d)
+        ph.enforce()
+        q, v = d.qpos.copy(), d.qvel.copy()
+        mujoco.mj_copyData(d, m, keep[1])
+        d.qpos[:] = q
+        d.qvel[:] = v
 
     def close(self) -> None:
         """Nothing to free."""
@@ -493,7 +506,7 @@ class StepArrays:
 
     Attributes
     ----------
-    obs : ndarray, shape (n, 38)
+    obs : ndarray, shape (n, 39), (n, 38) with ``heel_strike="clock"``
     reward : ndarray, shape (n,)
     terminated, truncated : ndarray of bool, shape (n,)
     values : dict
@@ -892,7 +905,7 @@ class PinnedCore:
             foot = int(self.stance[i])
             self.plants.lift(i)
             self._reread(i, read)
-            ev.lifted(i, foot)
+            ev.lifted(i, foot, self.copies[i].physics.chain.root_pitch())
         ev.clear_prev[good] = read[good, kn.R_CLEAR]
         return lift, landing
 

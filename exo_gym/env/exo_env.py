@@ -285,7 +285,7 @@ class ExoFaultEnv(ExoEnvBase):
 
         Returns
         -------
-        observation : ndarray, shape (38,)
+        observation : ndarray, shape (39,)
         info : dict
         """
         model = self.physics.chains["right"].model

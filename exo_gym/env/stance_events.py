@@ -23,6 +23,13 @@ The reference accommodates the feet (:meth:`StanceEvents.reference`):
   model as that share goes from 90 % to all of the load, as on the contact ground).
   A foot that lands before the designed heel strike holds the window's start in the
   reference (half-phase 0) until the design reaches it.
+* The design is a posture in the world over a flat stance foot. A foot that landed
+  pitched (its lowest point on the ground, the sole not flat) becomes the root at that
+  pitch; the stance ankle's reference then takes the pitch up
+  (:data:`PITCH_TO_ANKLE` times the root's pitch), so the shank, pelvis and swing leg
+  stay posed in the world as designed and the next foot lands as flat as the tracking
+  allows. Without it each landing's pitch would carry into the next stance and add up
+  stride after stride.
 * A swing foot still in the air after the designed heel strike keeps going down: its
   leg's reference is the designed landing pose lowered, speeding up from rest to
   :data:`LANDING_SPEED_M_S` over :data:`DESCENT_RAMP_S`
@@ -67,6 +74,10 @@ LIFT_LOAD_FRACTION = 0.01
 """The trailing foot's load counts as zero below this fraction of body weight: toe-off
 then releases at most that much load in one step."""
 NO_LEAD = -1
+PITCH_TO_ANKLE = -1.0
+"""Stance ankle reference offset (rad) per radian of the root foot's pitch about +y:
+the ankle angle that keeps the shank's orientation in the world when the foot under it
+is pitched."""
 
 
 def _descent(late: float) -> tuple[float, float, float]:
@@ -120,6 +131,10 @@ class StanceEvents:
         (joints, q offset, dq offset, start time), or None."""
         self.supports: list[Support | None] = [None] * n
         """Per copy: the nominal model's support in double support (None: pinned)."""
+        self.root = np.ones(n, dtype=np.int64)
+        """Per copy: the root (stance) foot, 0 right, 1 left."""
+        self.root_pitch = np.zeros(n)
+        """Per copy: the root foot's pitch (rad, about +y)."""
 
     def reset(self, i: int) -> None:
         """Copy ``i`` starts an episode: single support on the right foot, clock aligned."""
@@ -132,6 +147,17 @@ class StanceEvents:
         self.touch_time[i] = 0.0
         self.fade[i] = None
         self.supports[i] = None
+        self.root[i] = 1
+        self.root_pitch[i] = 0.0
+
+    def _pitched(self, i: int, row: np.ndarray) -> np.ndarray:
+        """``row`` (21,) with the stance ankle's pitch offset added (in place); also
+        copy ``i``'s last row."""
+        if self.root_pitch[i] != 0.0:
+            row[leg_indices(SIDES[int(self.root[i])])[2]] += (PITCH_TO_ANKLE
+                                                             * self.root_pitch[i])
+        self.last_rows[i] = row
+        return row
 
     def detect(self, ok: np.ndarray, clearance: np.ndarray, trail_fz: np.ndarray,
                weight_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -204,15 +230,15 @@ class StanceEvents:
                 if len(out) == 5:
                     pending.setdefault(out[4][0], []).append((i, out))
                 else:
-                    rows[i] = self.last_rows[i] = self._faded(
-                        i, np.concatenate(out[:3]), float(t[i]))
+                    rows[i] = self._pitched(i, self._faded(
+                        i, np.concatenate(out[:3]), float(t[i])))
         for lead, items in pending.items():
             self._close_rows(lead, items, t, rows)
         for t_ref, idx in plain.items():
             row = ref.evaluate_stacked(t_ref)
             for i in idx:
-                rows[i] = self.last_rows[i] = (row if self.fade[i] is None else
-                                               self._faded(i, row.copy(), float(t[i])))
+                rows[i] = self._pitched(i, row.copy() if self.fade[i] is None else
+                                        self._faded(i, row.copy(), float(t[i])))
         return rows, phase
 
     def _close_rows(self, lead: str, items: list[Any], t: np.ndarray, rows: np.ndarray) -> None:
@@ -226,7 +252,7 @@ class StanceEvents:
         for r, i in enumerate(idx):
             row = (np.concatenate((qc[r], dqc[r], ddqc[r])) if ok[r]
                    else np.concatenate((q[r], dq[r], ddq[r])))
-            rows[i] = self.last_rows[i] = self._faded(i, row, float(t[i]))
+            rows[i] = self._pitched(i, self._faded(i, row, float(t[i])))
 
     def reference(self, i: int, t: float, stance: int) -> tuple[Any, ...]:
         """Copy ``i``'s reference at its time ``t`` (s), after this step's events.
@@ -248,8 +274,7 @@ class StanceEvents:
             The reference's gait phase.
         """
         q, dq, ddq, phase = self._accommodated(i, t, stance)
-        row = self._faded(i, np.concatenate((q, dq, ddq)), t)
-        self.last_rows[i] = row
+        row = self._pitched(i, self._faded(i, np.concatenate((q, dq, ddq)), t))
         return row, phase
 
     def _faded(self, i: int, row: np.ndarray, t: float) -> np.ndarray:
@@ -272,11 +297,14 @@ class StanceEvents:
         row[[N_JOINTS + j for j in leg]] += k * dq_off - (k / LIFTOFF_TAU_S) * q_off
         return row
 
-    def lifted(self, i: int, trail: int) -> None:
+    def lifted(self, i: int, trail: int, pitch: float) -> None:
         """Copy ``i``'s foot ``trail`` (0 right, 1 left) lifted off: its leg's closed-chain
-        correction fades out over :data:`exo_gym.env.support.LIFTOFF_TAU_S`."""
+        correction fades out over :data:`exo_gym.env.support.LIFTOFF_TAU_S`; the other
+        foot, now the root, stands at ``pitch`` (rad, about +y)."""
         self.closed[i] = False
         self.fade[i] = (trail,)
+        self.root[i] = 1 - trail
+        self.root_pitch[i] = pitch
 
     def _settle(self, i: int, lead_d: int, s: float) -> bool:
         """Forget copy ``i``'s last landing once it has lifted off and the designed window
@@ -339,4 +367,4 @@ class StanceEvents:
         return q, dq, ddq, phase
 
 
-__all__ = ["ARM_CLEARANCE_M", "LANDING_SPEED_M_S", "NO_LEAD", "StanceEvents"]
+__all__ = ["ARM_CLEARANCE_M", "LANDING_SPEED_M_S", "NO_LEAD", "PITCH_TO_ANKLE", "StanceEvents"]

@@ -179,7 +179,7 @@ class ExoFaultVectorEnv(gym.vector.VectorEnv):
 
         Returns
         -------
-        observations : ndarray, shape (num_envs, 38)
+        observations : ndarray, shape (num_envs, 39)
         info : dict
             Batched reset ``info`` of the reset copies (``SyncVectorEnv``'s layout).
         """

@@ -91,6 +91,11 @@ class Chain:
         """World x (m) of the stance foot's ankle projection."""
         return float(self.model.body_pos[self.root_body, 0])
 
+    def root_pitch(self) -> float:
+        """Pitch (rad, about +y) the stance foot stands at (:meth:`set_root_pose`)."""
+        w, _, y, _ = self.model.body_quat[self.root_body]
+        return 2.0 * math.atan2(float(y), float(w))
+
 
 class _SideBatch:
     """``n`` simulations of one stance's nominal model in MuJoCo's batch API, and the
