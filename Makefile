@@ -38,7 +38,7 @@ lint: $(STAMP)
 	$(VENV)/bin/mypy exo_gym
 
 leaderboard: $(STAMP)
-	MUJOCO_GL=egl $(VENV)/bin/exo-gym leaderboard --suite paper --seeds 5 $(POLICIES) $(EFFECTIVENESS_ORACLES) \
+	MUJOCO_GL=egl $(VENV)/bin/exo-gym leaderboard --suite paper --seeds 20 $(POLICIES) $(EFFECTIVENESS_ORACLES) \
 	  --section results/contact --out results --force
 	$(VENV)/bin/exo-gym claims --store results
 
@@ -77,9 +77,14 @@ cohorts: $(STAMP)
 # storage $(TUNE_OUT)/tuning.db is the record, so `make tune-all` again resumes where it stopped.
 # At the end it writes the best sets (envs/params, with recalibrated AFTC thresholds) and
 # results/tuning.md.
+# The budget is the same for every controller whatever it is set to; that of the committed
+# sets is in results/tuning.md (TUNE_TRIALS=100 TUNE_SEEDS=0 TUNE_SAMPLERS=harmony).
 TUNE_OUT ?= runs/tuning-fair
-TUNE_ALL := --out $(TUNE_OUT) --trials 300 --seeds 0 1 2 --params-dir envs/params \
-	--report results/tuning.md
+TUNE_TRIALS ?= 300
+TUNE_SEEDS ?= 0 1 2
+TUNE_SAMPLERS ?= harmony cmaes tpe
+TUNE_ALL := --out $(TUNE_OUT) --trials $(TUNE_TRIALS) --seeds $(TUNE_SEEDS) \
+	--samplers $(TUNE_SAMPLERS) --params-dir envs/params --report results/tuning.md
 tune-estimate: $(STAMP)
 	MUJOCO_GL=egl $(VENV)/bin/exo-gym tune-all $(TUNE_ALL) --estimate
 
