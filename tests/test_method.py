@@ -285,6 +285,13 @@ def test_fair_plan_on_a_tiny_budget(tmp_path: Path, monkeypatch: pytest.MonkeyPa
     # Every tuned AFTC set, and only those, is recalibrated on its own file.
     assert calls == [("nominal", tuple(range(10, 18)), written["aftc[paper]"]),
                      ("noise_only", tuple(range(10, 18)), written["aftc[paper]"])]
+    # Controllers of different dimensions have different start-up lengths: the
+    # convergence table's columns stay the same for every row.
+    import exo_gym.tuning.fair_report as fair_report
+
+    assert plan.dims("ctc") != plan.dims("aftc[paper]")
+    monkeypatch.setattr(fair_report, "startup_trials", lambda d, n: 1 + d % 2)
+    assert len({tuple(r) for r in fair_report.convergence_rows(plan)}) == 1
     report = write_fair_report(plan, tmp_path / "tuning.md", written, "cmd", notes)
     text = report.read_text()
     assert "aftc[paper]" in text and "median over the study seeds" in text

@@ -180,8 +180,10 @@ def convergence_rows(plan: FairPlan) -> list[dict[str, Any]]:
                 "controller": label, "sampler": SAMPLER_LABELS.get(sampler, sampler),
                 "dims": d, "start-up": start.get("hms", start.get("n_startup_trials", 0)),
                 "s/trial": f"{sum(times) / len(times):.1f}" if times else "--",
+                # Start-up differs with the dimension: its column is named, not numbered.
+                "best J after start-up": _at(curves, n0),
                 **{f"best J after {k}": _at(curves, k)
-                   for k in sorted({n0, max(plan.trials // 3, 1), plan.trials})},
+                   for k in sorted({max(plan.trials // 3, 1), plan.trials})},
                 "feasible trials": (_feasible_share(plan, label, sampler)
                                     if _split(label)[1] == "paper" else "n/a"),
             })
