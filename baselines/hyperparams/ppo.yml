@@ -105,3 +105,61 @@ ExoFault-v0-residual-vec:
     activation_fn: tanh
     log_std_init: -1.0
     ortho_init: true
+
+# Pure PPO on the batched vector env: no controller underneath, 18 copies (each tune
+# scenario twice), 114 agent steps per copy and rollout (2052 transitions). With its
+# fault-aware twin below it is the fault-aware comparison: the two entries differ only in
+# fault_features.
+ExoFault-v0-vec:
+  n_timesteps: 500000
+  policy: MlpPolicy
+  agent_hz: 100
+  residual: null
+  normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
+  env_kwargs: {duration: 10.0}
+  suite: tune
+  n_envs: 18
+  vec_env: true
+  n_steps: 114
+  batch_size: 76
+  n_epochs: 10
+  learning_rate: 3.0e-4
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  max_grad_norm: 0.5
+  policy_kwargs:
+    net_arch: {pi: [64, 64], vf: [64, 64]}
+    activation_fn: tanh
+    log_std_init: -0.5
+    ortho_init: true
+
+# ExoFault-v0-vec with the AFTC's fault estimate (7, scaled by the torque limits) and FDI
+# flags (7) appended to the observation (exo_gym.rl.features; the shipped AFTC set,
+# recorded in full in the run's config).
+ExoFault-v0-vec-fault-aware:
+  n_timesteps: 500000
+  policy: MlpPolicy
+  agent_hz: 100
+  residual: null
+  fault_features: true
+  normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
+  env_kwargs: {duration: 10.0}
+  suite: tune
+  n_envs: 18
+  vec_env: true
+  n_steps: 114
+  batch_size: 76
+  n_epochs: 10
+  learning_rate: 3.0e-4
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  max_grad_norm: 0.5
+  policy_kwargs:
+    net_arch: {pi: [64, 64], vf: [64, 64]}
+    activation_fn: tanh
+    log_std_init: -0.5
+    ortho_init: true

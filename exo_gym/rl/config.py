@@ -14,6 +14,8 @@ the task and the wrappers, every other key is a keyword argument of the SB3 algo
       suite: tune                  # training suite (name or card), disjoint from the leaderboard
       n_envs: 1
       vec_env: false               # true: the batched vector env (n_envs >= suite scenarios)
+      fault_features: false        # true (or {params: {...}}): the AFTC's fault estimate and
+                                   # FDI flags appended to the observation (exo_gym.rl.features)
       learning_rate: 3.0e-4        # ... algorithm keyword arguments
       policy_kwargs: {net_arch: [64, 64], activation_fn: tanh}
 
@@ -39,7 +41,7 @@ ACTIVATIONS: tuple[str, ...] = ("tanh", "relu", "elu", "leaky_relu", "gelu", "si
 """Names accepted for ``policy_kwargs.activation_fn``."""
 
 RESERVED: tuple[str, ...] = ("n_timesteps", "policy", "agent_hz", "residual", "normalize",
-                             "env_kwargs", "suite", "n_envs", "vec_env")
+                             "env_kwargs", "suite", "n_envs", "vec_env", "fault_features")
 NORMALIZE_KEYS: tuple[str, ...] = ("norm_obs", "norm_reward", "clip_obs", "clip_reward",
                                    "gamma", "epsilon")
 
@@ -66,6 +68,10 @@ class AgentSpec:
         Training suite.
     normalize : dict
         ``VecNormalize`` keyword arguments (empty: no normalisation).
+    fault_features : dict or None
+        The AFTC parameters of the fault features appended to the observation
+        (:mod:`exo_gym.rl.features`; ``{}`` before :func:`exo_gym.rl.training.resolve_config`
+        fills in the full set); None: the env's observation only.
     """
 
     algo: str
@@ -76,6 +82,7 @@ class AgentSpec:
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     suite: Any = "tune"
     normalize: dict[str, Any] = field(default_factory=dict)
+    fault_features: dict[str, Any] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """Plain form for YAML."""
@@ -109,11 +116,14 @@ class RunConfig:
         residual = (None if s.residual_fraction is None else
                     {"fraction": s.residual_fraction, "controller": s.controller,
                      "params": s.controller_params})
+        features = ({} if s.fault_features is None
+                    else {"fault_features": {"params": s.fault_features}})
         return {self.key: {"n_timesteps": self.n_timesteps, "policy": self.policy,
                            "agent_hz": s.agent_hz, "residual": residual,
                            "normalize": dict(s.normalize), "env_kwargs": dict(s.env_kwargs),
                            "suite": s.suite, "n_envs": self.n_envs,
-                           **({"vec_env": True} if self.vec_env else {}), **self.algo_kwargs}}
+                           **({"vec_env": True} if self.vec_env else {}), **features,
+                           **self.algo_kwargs}}
 
 
 def read_hyperparams(path: str | Path, key: str) -> dict[str, Any]:
@@ -176,6 +186,7 @@ def parse_entry(algo: str, key: str, entry: Mapping[str, Any]) -> RunConfig:
         controller = str(residual.get("controller", "pftc"))
         cparams = residual.get("params")
         cparams = None if cparams is None else dict(cparams)
+    features = _fault_features(e.pop("fault_features", None))
     normalize = dict(e.pop("normalize", None) or {})
     bad = sorted(set(normalize) - set(NORMALIZE_KEYS))
     if bad:
@@ -191,9 +202,21 @@ def parse_entry(algo: str, key: str, entry: Mapping[str, Any]) -> RunConfig:
     spec = AgentSpec(algo=algo.lower(), agent_hz=None if agent_hz is None else float(agent_hz),
                      residual_fraction=fraction, controller=controller,
                      controller_params=cparams, env_kwargs=env_kwargs, suite=suite,
-                     normalize=normalize)
+                     normalize=normalize, fault_features=features)
     return RunConfig(key=key, spec=spec, n_timesteps=n_timesteps, policy=policy,
                      n_envs=n_envs, algo_kwargs=e, vec_env=vec_env)
+
+
+def _fault_features(value: Any) -> dict[str, Any] | None:
+    """``fault_features``: null/false (off), true (on, shipped AFTC set) or {params: {...}}."""
+    if value is None or value is False:
+        return None
+    if value is True:
+        return {}
+    if isinstance(value, Mapping) and set(value) <= {"params"}:
+        return dict(value.get("params") or {})
+    raise ValueError(f"fault_features must be true, false, null or {{params: {{...}}}} (AFTC "
+                     f"parameters), got {value!r}")
 
 
 def activation(name: str) -> Any:

@@ -117,11 +117,18 @@ class AgentPolicyVector:
     uses_ground_truth = False
     controller: Any
     """A residual agent's base controller (None for a pure agent)."""
+    features: Any
+    """The fault features of a fault-aware agent (:class:`exo_gym.rl.features.FaultFeatures`;
+    None for others)."""
 
     def __init__(self, model: Any, spec: AgentSpec, venv: Any, obs_norm: ObsNormalizer | None,
                  name: str = "agent", training_budget: dict[str, Any] | None = None) -> None:
         self._setup(model, spec, venv.unwrapped, venv.single_observation_space.shape,
                     int(venv.num_envs), obs_norm, name, training_budget)
+        if spec.fault_features is not None:
+            from exo_gym.rl.features import FaultFeatures
+
+            self.features = FaultFeatures(venv, spec.fault_features, vector=True)
         if spec.residual_fraction is not None:
             from exo_gym import controllers
 
@@ -134,7 +141,7 @@ class AgentPolicyVector:
     def _setup(self, model: Any, spec: AgentSpec, base: Any, obs_shape: tuple[int, ...], n: int,
                obs_norm: ObsNormalizer | None, name: str,
                training_budget: dict[str, Any] | None) -> None:
-        _check_model(model, obs_shape)
+        _check_model(model, obs_shape, spec.fault_features is not None)
         self.num_envs = n
         self.model, self.spec, self.name = model, spec, name
         self.training_budget = dict(training_budget or {})
@@ -142,6 +149,7 @@ class AgentPolicyVector:
         self.k = hold_steps(float(base.dt), spec.agent_hz)
         self.torque_map = TorqueMap(base.torque_limits, spec.residual_fraction)
         self.controller = None
+        self.features = None
         # The held unit actions keep the model's dtype (its action space's: float32).
         self._dtype = np.dtype(getattr(model.action_space, "dtype", np.float32))
 
@@ -160,6 +168,8 @@ class AgentPolicyVector:
             self._correction[rows] = 0.0
         if self.controller is not None:
             self._reset_controller(seed, mask)
+        if self.features is not None:
+            self.features.reset(mask=mask)
 
     def _reset_controller(self, seed: int | None, mask: Any) -> None:
         self.controller.reset(mask=mask)
@@ -187,17 +197,23 @@ class AgentPolicyVector:
 
     def _torques(self, arr: np.ndarray, deterministic: bool) -> np.ndarray:
         """Torques (n, 7) for observations (n, n_obs): the agent's held unit actions
-        mapped by the torque map, around the base controller's torques if residual."""
+        mapped by the torque map, around the base controller's torques if residual; the
+        fault features (if any) then advance on the observations and these torques."""
+        feats = None if self.features is None else self.features.values()
         for i in np.flatnonzero(self._calls % self.k == 0).tolist():
-            self._held[i] = self.agent_action(arr[i], deterministic)
+            x = arr[i] if feats is None else np.concatenate([arr[i], feats[i]])
+            self._held[i] = self.agent_action(x, deterministic)
         self._calls += 1
         corr = self.torque_map.scale * np.clip(self._held.astype(np.float64), -1.0, 1.0)
         if self.controller is None:
-            return corr
-        base = self._base_torques(arr)
-        lim = self.torque_map.limits
-        tau = np.clip(base + corr, -lim, lim)
-        self._correction = tau - base
+            tau = corr
+        else:
+            base = self._base_torques(arr)
+            lim = self.torque_map.limits
+            tau = np.clip(base + corr, -lim, lim)
+            self._correction = tau - base
+        if self.features is not None:
+            self.features.update(arr, tau)
         return tau
 
     def _base_torques(self, arr: np.ndarray) -> np.ndarray:
@@ -245,6 +261,10 @@ class AgentPolicy(AgentPolicyVector):
         base = env.unwrapped
         self._setup(model, spec, base, base.observation_space.shape, 1, obs_norm, name,
                     training_budget)
+        if spec.fault_features is not None:
+            from exo_gym.rl.features import FaultFeatures
+
+            self.features = FaultFeatures(env, spec.fault_features)
         if spec.residual_fraction is not None:
             self.controller = make_controller(env, spec.controller, spec.controller_params)
         self.reset()
@@ -306,11 +326,16 @@ def _load_agent(agent: str | Path, params: dict[str, Any], caller: str, trust_pi
     return model, spec, obs_norm, directory.name, training.get("budget")
 
 
-def _check_model(model: Any, obs_shape: tuple[int, ...]) -> None:
-    """A model that fits an env of observation shape ``obs_shape`` and 7 torques."""
+def _check_model(model: Any, obs_shape: tuple[int, ...], features: bool = False) -> None:
+    """A model that fits an env of observation shape ``obs_shape`` (plus the 14 fault
+    features when ``features``) and 7 torques."""
+    from exo_gym.rl.features import N_FEATURES
+
     n_obs = int(np.prod(model.observation_space.shape))
-    if n_obs != int(np.prod(obs_shape)):
-        raise ValueError(f"model expects {n_obs} observations, env gives {obs_shape}")
+    extra = N_FEATURES if features else 0
+    if n_obs != int(np.prod(obs_shape)) + extra:
+        raise ValueError(f"model expects {n_obs} observations, env gives {obs_shape}"
+                         + (f" plus {extra} fault features" if extra else ""))
     if tuple(model.action_space.shape) != (N_JOINTS,):
         raise ValueError(f"model action space must be (7,), got {model.action_space.shape}")
 

@@ -46,13 +46,15 @@ MONITOR_KEYS: tuple[str, ...] = ("time", "fell", "scenario")
 def resolve_config(algo: str, hyperparams: str | Path, key: str,
                    overrides: Mapping[str, Any] | None = None,
                    n_timesteps: int | None = None,
-                   stored_params: Mapping[str, Any] | None = None) -> RunConfig:
+                   stored_params: Mapping[str, Any] | None = None,
+                   stored_features: Mapping[str, Any] | None = None) -> RunConfig:
     """Read, override and validate an entry; fill in a residual agent's controller params.
 
     The controller's full parameter set is written into the config so the agent is
     rebuilt with exactly that controller later, whatever the shipped defaults become.
     ``stored_params`` (those of the run being resumed) take the place of the shipped
-    defaults, so a later change of ``envs/params`` does not change a run midway.
+    defaults, so a later change of ``envs/params`` does not change a run midway; the same
+    holds for the AFTC set of the fault features (``fault_features``, ``stored_features``).
     """
     entry = apply_overrides(read_hyperparams(hyperparams, key), dict(overrides or {}))
     if n_timesteps is not None:
@@ -69,6 +71,13 @@ def resolve_config(algo: str, hyperparams: str | Path, key: str,
         else:
             params = resolve(cls.Params, spec.controller, spec.controller_params or {}, True)
         run = replace(run, spec=replace(spec, controller_params=params.to_dict()))
+    if run.spec.fault_features is not None:
+        from exo_gym.rl.features import resolve_params
+
+        given = run.spec.fault_features
+        full = (dict(stored_features) if not given and stored_features is not None
+                else resolve_params(given))
+        run = replace(run, spec=replace(run.spec, fault_features=full))
     if run.vec_env:
         from exo_gym.faults import load_suite
 
@@ -124,7 +133,8 @@ def _make_env_fn(run: RunConfig, run_dir: Path, rank: int, resume: bool) -> Any:
 
         env = make_agent_env(TuneSuiteEnv(run.spec.suite, run.spec.env_kwargs),
                              run.spec.agent_hz, run.spec.residual_fraction,
-                             run.spec.controller, run.spec.controller_params)
+                             run.spec.controller, run.spec.controller_params,
+                             run.spec.fault_features)
         path = run_dir / "monitor" / f"{rank}.monitor.csv"
         return Monitor(env, str(path), info_keywords=MONITOR_KEYS,
                        override_existing=not (resume and path.is_file()))
@@ -144,7 +154,7 @@ def _make_vec_env(run: RunConfig, run_dir: Path, seed: int, resume: bool) -> Any
     env = make_sb3_vec_env(DEFAULT_ENV_ID, run.n_envs, seed=seed, agent_hz=s.agent_hz,
                            residual=s.residual_fraction, controller=s.controller,
                            controller_params=s.controller_params, info_keys=MONITOR_KEYS,
-                           suite=s.suite, **s.env_kwargs)
+                           suite=s.suite, fault_features=s.fault_features, **s.env_kwargs)
     mon = VecMonitor(env, None, info_keywords=MONITOR_KEYS)
     path = run_dir / "monitor" / "0.monitor.csv"
     mon.results_writer = ResultsWriter(str(path), header={"t_start": mon.t_start,
@@ -224,7 +234,7 @@ def train(algo: str, hyperparams: str | Path, key: str, seed: int, run_dir: str 
         raise ValueError(f"seed must be a non-negative int, got {seed!r}")
     run_dir = Path(run_dir)
     run = resolve_config(algo, hyperparams, key, overrides, n_timesteps,
-                         _stored_controller_params(run_dir, key))
+                         *_stored_params(run_dir, key))
     run_dir.mkdir(parents=True, exist_ok=True)
     lock = _acquire_lock(run_dir)
     try:
@@ -249,7 +259,8 @@ def train(algo: str, hyperparams: str | Path, key: str, seed: int, run_dir: str 
         save_buffer = algo in OFF_POLICY and _buffer_bytes(model) <= MAX_BUFFER_BYTES
         eval_env = make_agent_env(TuneSuiteEnv(run.spec.suite, run.spec.env_kwargs),
                                   run.spec.agent_hz, run.spec.residual_fraction,
-                                  run.spec.controller, run.spec.controller_params)
+                                  run.spec.controller, run.spec.controller_params,
+                                  run.spec.fault_features)
         episodes = eval_episodes(eval_env.unwrapped.suite, n_eval_episodes)  # type: ignore[attr-defined]
 
         def evaluate(m: Any) -> list[dict[str, float]]:
@@ -333,14 +344,18 @@ def _model(algo: str, run: Any, venv: Any, seed: int, ckpt: Path | None,
     return model
 
 
-def _stored_controller_params(run_dir: Path, key: str) -> dict[str, Any] | None:
-    """The residual controller parameters recorded by an existing run (None if none)."""
+def _stored_params(run_dir: Path, key: str) -> tuple[dict[str, Any] | None,
+                                                     dict[str, Any] | None]:
+    """The residual controller's and the fault features' parameters recorded by an
+    existing run (None where there are none)."""
     path = run_dir / "config.yml"
     if checkpoint_dir(run_dir) is None or not path.is_file():
-        return None
+        return None, None
     entry = (yaml.safe_load(path.read_text(encoding="utf-8")) or {}).get(key) or {}
     params = (entry.get("residual") or {}).get("params")
-    return dict(params) if params is not None else None
+    features = (entry.get("fault_features") or {}).get("params")
+    return (dict(params) if params is not None else None,
+            dict(features) if features is not None else None)
 
 
 def _buffer_bytes(model: Any) -> int:

@@ -71,13 +71,18 @@ class ExoSB3VecEnv(_VecEnvBase):  # type: ignore[misc,valid-type]
     suite_seeds : sequence of int, optional
         If given, every episode's seed is drawn (uniformly, by a generator seeded by
         :meth:`seed`) from these, as :class:`~exo_gym.rl.wrappers.TuneSuiteEnv` does.
+    fault_features : mapping, optional
+        The AFTC's full parameter set: every copy's observation gets the fault features
+        of :mod:`exo_gym.rl.features`, the AFTC over copies run on each env step's
+        observation and applied torque (None: the env's observation only).
     """
 
     def __init__(self, venv: Any, normalize_actions: bool = True, agent_hz: float | None = None,
                  residual: float | None = None, controller: str = "pftc",
                  controller_params: Mapping[str, Any] | None = None,
                  info_keys: Sequence[str] = DEFAULT_INFO_KEYS,
-                 suite_seeds: Sequence[int] | None = None) -> None:
+                 suite_seeds: Sequence[int] | None = None,
+                 fault_features: Mapping[str, Any] | None = None) -> None:
         if _VecEnvBase is object:
             raise ImportError("make_sb3_vec_env needs stable-baselines3 (pip install "
                               "'exo_gym[rl]')")
@@ -88,7 +93,14 @@ class ExoSB3VecEnv(_VecEnvBase):  # type: ignore[misc,valid-type]
         self.torque_map = TorqueMap(base.torque_limits, residual)
         self.unit = bool(normalize_actions) or residual is not None
         space = unit_box() if self.unit else venv.single_action_space
-        super().__init__(n, venv.single_observation_space, space)
+        self.features: Any = None
+        obs_space = venv.single_observation_space
+        if fault_features is not None:
+            from exo_gym.rl.features import FaultFeatures, feature_space
+
+            self.features = FaultFeatures(venv, fault_features, vector=True)
+            obs_space = feature_space(obs_space)
+        super().__init__(n, obs_space, space)
         self.info_keys = tuple(str(k) for k in info_keys)
         self.controller: Any = None
         if residual is not None:
@@ -126,10 +138,12 @@ class ExoSB3VecEnv(_VecEnvBase):  # type: ignore[misc,valid-type]
         self.reset_infos = self._rows(info, np.ones(n, dtype=bool))
         if self.controller is not None:
             self.controller.reset()
+        if self.features is not None:
+            self.features.reset()
         self._obs = np.array(obs)
         self._reset_seeds()
         self._reset_options()
-        return self._obs.copy()
+        return self._agent_obs(self._obs)
 
     def step_async(self, actions: np.ndarray) -> None:
         """Store the agents' actions ((n, 7))."""
@@ -162,12 +176,16 @@ class ExoSB3VecEnv(_VecEnvBase):  # type: ignore[misc,valid-type]
         kept: dict[str, np.ndarray] = {}
         rng_state: dict[int, Any] = {}
         obs = last_obs = self._obs
+        features = self.features
+        end_features = None if features is None else np.zeros((n, features.values().shape[1]))
         corr = self.torque_map.scale * np.clip(a, -1.0, 1.0) if self.unit else a
         for _ in range(self.k):
             everyone = bool(running.all())
             tau = self._torque(corr, obs)
             if not everyone:
                 tau[~running] = 0.0
+            if features is not None:
+                features.update(obs, tau)
             obs, reward, terminated, truncated, info = self.venv.step(tau)
             if self.controller is not None and hasattr(self.controller, "observe_info"):
                 self.controller.observe_info(info)
@@ -188,6 +206,8 @@ class ExoSB3VecEnv(_VecEnvBase):  # type: ignore[misc,valid-type]
                         kept[key][running] = info[key][running]
             ended = running & (terminated | truncated)
             if ended.any():
+                if end_features is not None:  # what the copy's last observation carries
+                    end_features[ended] = features.values()[ended]
                 term |= ended & terminated
                 trunc |= ended & truncated
                 for i in np.flatnonzero(ended).tolist():
@@ -209,15 +229,23 @@ class ExoSB3VecEnv(_VecEnvBase):  # type: ignore[misc,valid-type]
             row["TimeLimit.truncated"] = cut[i]
             infos.append(row)
         if done.any():
-            new_obs = self._reset_done(done, rng_state, last_obs, new_obs, infos)
+            final = (last_obs if end_features is None
+                     else np.concatenate([last_obs, end_features], axis=1))
+            new_obs = self._reset_done(done, rng_state, final, new_obs, infos)
         self._obs = new_obs
-        return new_obs.copy(), total.astype(np.float32), done, infos
+        return self._agent_obs(new_obs), total.astype(np.float32), done, infos
 
-    def _reset_done(self, done: np.ndarray, rng_state: dict[int, Any], last_obs: np.ndarray,
+    def _agent_obs(self, obs: np.ndarray) -> np.ndarray:
+        """What the agent sees of the copies' observations (n, n_obs): a copy, with the
+        fault features appended when there are some."""
+        return obs.copy() if self.features is None else self.features.augment(obs)
+
+    def _reset_done(self, done: np.ndarray, rng_state: dict[int, Any], final: np.ndarray,
                     new_obs: np.ndarray, infos: list[dict[str, Any]]) -> np.ndarray:
-        """Reset the copies whose episode ended, from their random state at its end."""
+        """Reset the copies whose episode ended, from their random state at its end;
+        ``final`` holds their last observations as the agent sees them."""
         for i in np.flatnonzero(done).tolist():
-            infos[i]["terminal_observation"] = last_obs[i].copy()
+            infos[i]["terminal_observation"] = final[i].copy()
             self.venv.envs[i].np_random.bit_generator.state = rng_state[i]
         n = self.num_envs
         options = {"reset_mask": done}
@@ -229,6 +257,8 @@ class ExoSB3VecEnv(_VecEnvBase):  # type: ignore[misc,valid-type]
             self.reset_infos[i] = row
         if self.controller is not None:
             self.controller.reset(mask=done)
+        if self.features is not None:
+            self.features.reset(mask=done)
         out = np.array(new_obs)
         out[done] = obs[done]
         return out
@@ -287,7 +317,8 @@ def make_sb3_vec_env(env_id: str = DEFAULT_ENV_ID, n_envs: int = 16, seed: int |
                      residual: float | None = None, controller: str = "pftc",
                      controller_params: Mapping[str, Any] | None = None,
                      info_keys: Sequence[str] = DEFAULT_INFO_KEYS,
-                     suite: Any = None, **kwargs: Any) -> ExoSB3VecEnv:
+                     suite: Any = None, fault_features: Mapping[str, Any] | None = None,
+                     **kwargs: Any) -> ExoSB3VecEnv:
     """An SB3 ``VecEnv`` over ``gym.make_vec(env_id, num_envs=n_envs, **kwargs)``.
 
     Parameters
@@ -316,6 +347,9 @@ def make_sb3_vec_env(env_id: str = DEFAULT_ENV_ID, n_envs: int = 16, seed: int |
         every episode draws its seed from the suite's seeds, with a generator seeded by
         ``seed``. The suite must share no scenario and no seed with the leaderboard's.
         ``kwargs`` must then not set ``scenario``.
+    fault_features : mapping, optional
+        The AFTC parameters of the fault features (:mod:`exo_gym.rl.features`;
+        :func:`exo_gym.rl.features.resolve_params` fills in a partial set); None: none.
     **kwargs
         ``gym.make`` keyword arguments of the env (``duration``, ``scenario``...).
 
@@ -358,8 +392,13 @@ def make_sb3_vec_env(env_id: str = DEFAULT_ENV_ID, n_envs: int = 16, seed: int |
         suite_seeds = list(s.seeds)
     venv = gym.make_vec(env_id, num_envs=int(n_envs), **kwargs)
     try:
+        features = None
+        if fault_features is not None:
+            from exo_gym.rl.features import resolve_params
+
+            features = resolve_params(fault_features)
         env = ExoSB3VecEnv(venv, normalize_actions, agent_hz, residual, controller,
-                           controller_params, info_keys, suite_seeds)
+                           controller_params, info_keys, suite_seeds, features)
     except Exception:
         venv.close()
         raise

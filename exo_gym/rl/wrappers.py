@@ -347,8 +347,10 @@ class ActionHold(gym.Wrapper):
 
 def make_agent_env(env: gym.Env, agent_hz: float | None = None,
                    residual_fraction: float | None = None, controller: str = "pftc",
-                   controller_params: Mapping[str, Any] | None = None) -> gym.Env:
-    """Wrap an env as the agent sees it: unit actions (pure or residual), then the hold.
+                   controller_params: Mapping[str, Any] | None = None,
+                   fault_features: Mapping[str, Any] | None = None) -> gym.Env:
+    """Wrap an env as the agent sees it: the fault features (if any), unit actions (pure
+    or residual), then the hold.
 
     Parameters
     ----------
@@ -360,13 +362,21 @@ def make_agent_env(env: gym.Env, agent_hz: float | None = None,
         ``None`` for a pure agent; else the correction bound (fraction of the limits).
     controller, controller_params
         Base controller of a residual agent (see :class:`ResidualController`).
+    fault_features : mapping, optional
+        The AFTC's full parameter set of the fault features
+        (:class:`exo_gym.rl.features.FaultFeatureObservation`, on the torque-level env);
+        None: none.
 
     Returns
     -------
     gymnasium.Env
-        Action space [-1, 1]^7, observation space the env's.
+        Action space [-1, 1]^7, observation space the env's (with the 14 features).
     """
     k = hold_steps(env.unwrapped.dt, agent_hz)  # type: ignore[attr-defined]
+    if fault_features is not None:
+        from exo_gym.rl.features import FaultFeatureObservation
+
+        env = FaultFeatureObservation(env, fault_features)
     wrapped: gym.Env
     if residual_fraction is None:
         wrapped = NormalizedTorque(env)
