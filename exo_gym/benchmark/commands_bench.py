@@ -171,8 +171,10 @@ def run(args: argparse.Namespace) -> int:
 
     check_common(args)
     seeds = parse_seeds(args.seeds)
-    policies = [with_trust(PolicySpec.parse(p), args.trust_pickle)
-                for p in split_list(args.policy)]
+    from exo_gym.benchmark.recipes import expand_recipes
+
+    policies = [with_trust(p, args.trust_pickle)
+                for p in expand_recipes([PolicySpec.parse(q) for q in split_list(args.policy)])]
     scenarios = split_list(args.scenario)
     if not policies:
         raise ValueError("give at least one --policy")

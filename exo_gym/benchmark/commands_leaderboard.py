@@ -234,7 +234,10 @@ def selection(args: argparse.Namespace) -> tuple[list[Any], list[int], list[Any]
         seeds = seeds or _suite_seeds(suite.seeds)
         suite_policies = list(getattr(suite, "policies", None) or [])
     names = split_list(args.policy) or suite_policies or list(DEFAULT_POLICIES)
-    return scenarios, seeds, [with_trust(PolicySpec.parse(p), args.trust_pickle) for p in names]
+    from exo_gym.benchmark.recipes import expand_recipes
+
+    specs = expand_recipes([PolicySpec.parse(p) for p in names])  # a recipe: one per seed
+    return scenarios, seeds, [with_trust(s, args.trust_pickle) for s in specs]
 
 
 def run(args: argparse.Namespace) -> int:
