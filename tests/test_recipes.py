@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from exo_gym.benchmark.leaderboard import OVERALL, write_leaderboard
+from exo_gym.benchmark.leaderboard import HEADLINE, OVERALL, write_leaderboard
 from exo_gym.benchmark.metrics import DIRECTION, METRIC_NAMES
 from exo_gym.benchmark.recipes import (
     expand_recipes,
@@ -23,6 +23,7 @@ from exo_gym.benchmark.recipes import (
     recipe_seeds,
     recipe_summary,
     t_interval,
+    write_recipes,
 )
 from exo_gym.benchmark.spec import PolicySpec
 
@@ -108,7 +109,9 @@ def test_recipe_rows_over_training_seeds() -> None:
 
 def test_leaderboard_keeps_seed_rows_and_adds_the_recipe(tmp_path: Path) -> None:
     results = _store("agents/r", {0: 1.0, 1: 1.0, 3: 1.0})
-    summary = write_leaderboard(results, tmp_path, {"command": "test"}, n_resamples=100)
+    lines = write_recipes(results, tmp_path, HEADLINE, n_resamples=100)
+    summary = write_leaderboard(results, tmp_path, {"command": "test"}, n_resamples=100,
+                                recipes=lines)
     assert {f"sb3:agents/r/seed{k}" for k in (0, 1, 3)} <= set(summary["policy"])
     text = (tmp_path / "leaderboard.md").read_text(encoding="utf-8")
     assert "## Recipes over training seeds" in text and "`sb3:agents/r`" in text
@@ -116,6 +119,6 @@ def test_leaderboard_keeps_seed_rows_and_adds_the_recipe(tmp_path: Path) -> None
     row = table[(table["scenario"] == OVERALL) & (table["metric"] == "rmse_deg")].iloc[0]
     # Three identical seeds: the interval over seeds has zero width.
     assert row["seed_ci_low"] == row["mean"] == row["seed_ci_high"] == pytest.approx(1.5)
-    plain = write_leaderboard(results[results["policy"] == "ctc"], tmp_path / "plain",
-                              {"command": "test"}, n_resamples=10)
-    assert len(plain) and not (tmp_path / "plain" / "recipes.csv").exists()
+    assert write_recipes(results[results["policy"] == "ctc"], tmp_path / "plain",
+                         HEADLINE) == []
+    assert not (tmp_path / "plain" / "recipes.csv").exists()

@@ -267,8 +267,13 @@ def run(args: argparse.Namespace) -> int:
     for p in policies:
         prov[f"parameters of {p.label}"] = policy_source(p.name, p.params, ground)
     out = Path(args.out)
+    from exo_gym.benchmark.leaderboard import HEADLINE
+    from exo_gym.benchmark.recipes import write_recipes
+
+    recipes = write_recipes(df, out, HEADLINE, args.resamples, args.bootstrap_seed)
     summary = write_leaderboard(df, out, prov, n_resamples=args.resamples,
-                                seed=args.bootstrap_seed, sections=args.section or ())
+                                seed=args.bootstrap_seed, sections=args.section or (),
+                                recipes=recipes)
     (out / "provenance.json").write_text(json.dumps(prov, indent=2) + "\n", encoding="utf-8")
     written = [out / "leaderboard.md", out / "leaderboard.csv"]
     if not args.no_figures:

@@ -35,7 +35,8 @@ fell. Sections (``sections=``): another result directory's overall table and tim
 
 Recipes: trained agents given as one agent per training seed (``sb3:<recipe dir>``,
 :mod:`exo_gym.benchmark.recipes`) keep a row per seed, and a section and ``recipes.csv``
-add each recipe's mean with its 95 % Student t interval over the training seeds.
+add each recipe's mean with its 95 % Student t interval over the training seeds
+(``write_leaderboard(..., recipes=...)``).
 """
 
 from __future__ import annotations
@@ -496,23 +497,10 @@ def section(directory: str | Path) -> list[str]:
             "### Time walked", "", *_walked(results[keep], policies, oracle)]
 
 
-def _recipes(results: Any, out: Path, n_resamples: int, seed: int) -> list[str]:
-    """The recipes' section (agents over training seeds, :mod:`exo_gym.benchmark.recipes`),
-    with ``recipes.csv`` written beside the leaderboard; none without a recipe."""
-    from exo_gym.benchmark.recipes import recipe_lines, recipe_summary
-
-    if "policy" not in results.columns:
-        return []
-    table = recipe_summary(results, n_resamples=n_resamples, seed=seed)
-    if not len(table):
-        return []
-    table.to_csv(out / "recipes.csv", index=False, float_format="%.6g")
-    return recipe_lines(table, HEADLINE)
-
-
 def write_leaderboard(
     results: Any, out_dir: str | Path, provenance: Mapping[str, Any],
     n_resamples: int = 2000, seed: int = 0, sections: Sequence[str | Path] = (),
+    recipes: Sequence[str] = (),
 ) -> Any:
     """Write ``leaderboard.md`` and ``leaderboard.csv`` into ``out_dir``.
 
@@ -527,6 +515,9 @@ def write_leaderboard(
         Bootstrap settings (see :func:`summarize`).
     sections : sequence of str or Path
         Other leaderboard directories summarised at the end (:func:`section`).
+    recipes : sequence of str
+        Markdown lines of the recipes over training seeds
+        (:func:`exo_gym.benchmark.recipes.write_recipes`), after the diagnostics.
 
     Returns
     -------
@@ -559,7 +550,7 @@ def write_leaderboard(
         lines += ["### Time walked", "", *_walked(results, policies, oracle)]
     if len(results):
         lines += _diagnostics_lines(results, policies, n_resamples, seed)
-        lines += _recipes(results, out, n_resamples, seed)
+        lines += list(recipes)
     lines += ["### All metrics, all scenarios pooled", ""]
     lines += [*_table(summary, OVERALL, METRIC_NAMES, policies), ""]
     for scenario in sorted(s for s in summary["scenario"].unique() if s != OVERALL):

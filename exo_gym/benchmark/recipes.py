@@ -175,8 +175,9 @@ def recipe_summary(results: Any, metrics: Sequence[str] | None = None,
     mine = results[results["policy"].map(lambda p: owner[p] is not None)]
     if not len(mine):
         return pd.DataFrame(columns=list(RECIPE_COLUMNS))
-    mine = mine.assign(_recipe=mine["policy"].map(lambda p: owner[p][0]),
-                       _tseed=mine["policy"].map(lambda p: owner[p][1]))
+    known = {p: r for p, r in owner.items() if r is not None}
+    mine = mine.assign(_recipe=mine["policy"].map(lambda p: known[p][0]),
+                       _tseed=mine["policy"].map(lambda p: known[p][1]))
     for recipe, by_recipe in mine.groupby("_recipe", sort=True):
         scenarios = sorted(by_recipe["scenario"].unique())
         for scenario in [*scenarios, OVERALL]:
@@ -229,3 +230,18 @@ def recipe_lines(table: Any, metrics: Sequence[str]) -> list[str]:
                          f"{_fmt(r['ci_high'])}]")
         lines.append("| " + " | ".join(cells) + " |")
     return [*lines, ""]
+
+
+def write_recipes(results: Any, out_dir: str | Path, metrics: Sequence[str],
+                  n_resamples: int = 2000, seed: int = 0) -> list[str]:
+    """Write ``out_dir/recipes.csv`` (:func:`recipe_summary`) and return its Markdown
+    section for ``write_leaderboard(..., recipes=...)``; nothing without a recipe."""
+    if not len(results) or "policy" not in results.columns:
+        return []
+    table = recipe_summary(results, n_resamples=n_resamples, seed=seed)
+    if not len(table):
+        return []
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    table.to_csv(out / "recipes.csv", index=False, float_format="%.6g")
+    return recipe_lines(table, metrics)
