@@ -20,6 +20,8 @@ from pathlib import Path
 
 import yaml
 
+from exo_gym.rl.plateau import PlateauRule
+
 HERE = Path(__file__).resolve().parent
 
 
@@ -58,6 +60,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--eval-episodes", type=int, default=2)
     p.add_argument("--resume", action=argparse.BooleanOptionalAction, default=True,
                    help="continue an existing run (default); --no-resume starts over")
+    p.add_argument("--plateau", action="store_true",
+                   help="stop before the budget once the evaluation curve has plateaued "
+                        "(exo_gym.rl.plateau; the three options below)")
+    p.add_argument("--plateau-window", type=int, default=PlateauRule.window,
+                   help="evaluations without a new best (default %(default)s)")
+    p.add_argument("--plateau-tolerance", type=float, default=PlateauRule.tolerance,
+                   help="share of the curve's range a new best must exceed (default "
+                        "%(default)s)")
+    p.add_argument("--plateau-min-env-steps", type=int, default=PlateauRule.min_env_steps,
+                   help="env steps before which a run never stops (default %(default)s)")
     p.add_argument("--no-export", action="store_true", help="do not write the agent directory")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
@@ -79,14 +91,17 @@ def main(argv: list[str] | None = None) -> int:
     overrides = parse_set(args.set)
     if args.vec_env:
         overrides["vec_env"] = True
+    plateau = (PlateauRule(args.plateau_window, args.plateau_tolerance,
+                           args.plateau_min_env_steps) if args.plateau else None)
     if not args.resume and run_dir.exists():
         shutil.rmtree(run_dir)
     summary = train(args.algo, hyperparams, args.key, args.seed, run_dir, overrides=overrides,
                     n_timesteps=args.n_timesteps, checkpoint_freq=args.checkpoint_freq,
                     eval_freq=args.eval_freq, n_eval_episodes=args.eval_episodes,
-                    progress=not args.no_progress, command=command)
-    print(f"{name}: {summary['num_timesteps']} agent steps, "
-          f"{summary['wall_time_s']:.0f} s of training wall time, run in {run_dir}")
+                    progress=not args.no_progress, command=command, plateau=plateau)
+    print(f"{name}: {summary['num_timesteps']} agent steps ({summary['env_steps']} env steps, "
+          f"stopped by {summary['stopped']}), {summary['wall_time_s']:.0f} s of training wall "
+          f"time, run in {run_dir}")
     if not args.no_export:
         run = resolve_config(args.algo, hyperparams, args.key, overrides, args.n_timesteps)
         env_dt = make_config(**run.spec.env_kwargs).dt

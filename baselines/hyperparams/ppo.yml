@@ -163,3 +163,56 @@ ExoFault-v0-vec-fault-aware:
     activation_fn: tanh
     log_std_init: -0.5
     ortho_init: true
+
+# Residual PPO agents on the batched vector env, as ExoFault-v0-residual-vec around the
+# sliding-mode controller and around the AFTC (whose observer then runs inside the base
+# controller; the agent's observation is the env's).
+ExoFault-v0-residual-vec-smc:
+  n_timesteps: 500000
+  policy: MlpPolicy
+  agent_hz: 100
+  residual: {fraction: 0.1, controller: smc}
+  normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
+  env_kwargs: {duration: 10.0}
+  suite: tune
+  n_envs: 18
+  vec_env: true
+  n_steps: 114
+  batch_size: 76
+  n_epochs: 10
+  learning_rate: 3.0e-4
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  max_grad_norm: 0.5
+  policy_kwargs:
+    net_arch: {pi: [64, 64], vf: [64, 64]}
+    activation_fn: tanh
+    log_std_init: -1.0
+    ortho_init: true
+
+ExoFault-v0-residual-vec-aftc:
+  n_timesteps: 500000
+  policy: MlpPolicy
+  agent_hz: 100
+  residual: {fraction: 0.1, controller: aftc}
+  normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
+  env_kwargs: {duration: 10.0}
+  suite: tune
+  n_envs: 18
+  vec_env: true
+  n_steps: 114
+  batch_size: 76
+  n_epochs: 10
+  learning_rate: 3.0e-4
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  max_grad_norm: 0.5
+  policy_kwargs:
+    net_arch: {pi: [64, 64], vf: [64, 64]}
+    activation_fn: tanh
+    log_std_init: -1.0
+    ortho_init: true

@@ -46,3 +46,29 @@ ExoFault-v0-residual:
     net_arch: [128, 128]
     activation_fn: relu
     log_std_init: -2.0
+
+# Pure SAC on the batched vector env: 18 copies (each tune scenario twice); every vector
+# step adds 18 transitions and takes gradient_steps updates (SB3: per env step of the
+# VecEnv), so 2 updates per 18 transitions instead of one per transition on one env.
+ExoFault-v0-vec:
+  n_timesteps: 500000
+  policy: MlpPolicy
+  agent_hz: 100
+  residual: null
+  normalize: {norm_obs: true, norm_reward: false, clip_obs: 10.0}
+  env_kwargs: {duration: 10.0}
+  suite: tune
+  n_envs: 18
+  vec_env: true
+  learning_rate: 3.0e-4
+  buffer_size: 1000000
+  learning_starts: 10000
+  batch_size: 256
+  tau: 0.005
+  gamma: 0.99
+  train_freq: 1
+  gradient_steps: 2
+  ent_coef: auto
+  policy_kwargs:
+    net_arch: [256, 256]
+    activation_fn: relu

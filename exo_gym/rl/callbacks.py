@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
+from exo_gym.rl.plateau import PlateauRule
 from exo_gym.rl.policy import OBS_NORM_FILE, ObsNormalizer
 
 EVAL_COLUMNS: tuple[str, ...] = ("agent_steps", "env_steps", "wall_time_s", "mean_return",
@@ -106,12 +107,15 @@ class Checkpointer(BaseCallback):
         Env steps per agent step (at most; fewer when an episode ends inside a hold).
     env_steps_offset : int
         Env steps of earlier sessions of this run.
+    plateau : PlateauRule, optional
+        Stop training once the evaluation curve (all of ``eval.csv``) has plateaued
+        (:mod:`exo_gym.rl.plateau`); :attr:`stopped` then says ``"plateau"``.
     """
 
     def __init__(self, run_dir: Path, freq: int, eval_freq: int,
                  evaluate: Callable[[Any], list[dict[str, float]]] | None,
                  save_replay_buffer: bool, wall_time_offset: float, hold_k: int,
-                 env_steps_offset: int = 0) -> None:
+                 env_steps_offset: int = 0, plateau: PlateauRule | None = None) -> None:
         super().__init__()
         if freq < 1:
             raise ValueError(f"checkpoint_freq must be >= 1 agent steps, got {freq}")
@@ -127,6 +131,8 @@ class Checkpointer(BaseCallback):
         self._t0 = time.perf_counter()
         self._last_ckpt = -1
         self.last_eval = -1
+        self.plateau = plateau
+        self.stopped: str | None = None
 
     def wall_time(self) -> float:
         """Training wall time of the run so far (s), across sessions."""
@@ -150,7 +156,9 @@ class Checkpointer(BaseCallback):
         # Exact env-step count: the hold reports how many env steps each agent step took.
         for info in self.locals.get("infos", ()):
             self.env_steps += int(info.get("hold_steps", 1))
-        return True
+        # A plateau seen at the rollout's start ends training at its first step (that
+        # step is not trained on; the checkpoint is the model evaluated).
+        return self.stopped is None
 
     def eval_now(self) -> None:
         """Evaluate the current model and append a row to ``eval.csv``."""
@@ -173,6 +181,12 @@ class Checkpointer(BaseCallback):
                 w.writeheader()
             w.writerow(row)
         self.last_eval = n
+        if self.plateau is not None:
+            import pandas as pd
+
+            e = pd.read_csv(path)
+            if self.plateau.plateaued(e["mean_return"].tolist(), e["env_steps"].tolist()):
+                self.stopped = "plateau"
 
     def save(self, done: bool) -> None:
         """Write the checkpoint atomically (a temporary directory, then renames)."""
@@ -192,6 +206,8 @@ class Checkpointer(BaseCallback):
         state = {"num_timesteps": n, "env_steps": self.env_steps,
                  "wall_time_s": self.wall_time(), "done": done,
                  "last_eval": self.last_eval, "hold_k": self.k}
+        if self.stopped is not None:
+            state["stopped"] = self.stopped
         (tmp / STATE_FILE).write_text(json.dumps(state, indent=1) + "\n", encoding="utf-8")
         final, old = self.run_dir / CHECKPOINT_DIR, self.run_dir / (CHECKPOINT_DIR + ".old")
         if old.exists():

@@ -35,6 +35,7 @@ from exo_gym.rl.config import (
     parse_entry,
     read_hyperparams,
 )
+from exo_gym.rl.plateau import PlateauRule
 from exo_gym.rl.types import OFF_POLICY, algorithm_class
 from exo_gym.rl.wrappers import DEFAULT_ENV_ID, TuneSuiteEnv, hold_steps, make_agent_env
 
@@ -192,7 +193,8 @@ def _check_same(run_dir: Path, run: RunConfig, algo: str, seed: int) -> None:
 def train(algo: str, hyperparams: str | Path, key: str, seed: int, run_dir: str | Path, *,
           overrides: Mapping[str, Any] | None = None, n_timesteps: int | None = None,
           checkpoint_freq: int = 10_000, eval_freq: int = 10_000, n_eval_episodes: int = 2,
-          progress: bool = True, command: str = "") -> dict[str, Any]:
+          progress: bool = True, command: str = "",
+          plateau: PlateauRule | None = None) -> dict[str, Any]:
     """Train (or continue training) one agent; return the run's summary.
 
     Parameters
@@ -219,12 +221,16 @@ def train(algo: str, hyperparams: str | Path, key: str, seed: int, run_dir: str 
         Show a tqdm progress bar.
     command : str
         The command line, recorded in ``run.json``.
+    plateau : PlateauRule, optional
+        Stop before the budget once the evaluation curve has plateaued
+        (:mod:`exo_gym.rl.plateau`; needs evaluations). A run stopped so is done: running
+        it again only re-exports it.
 
     Returns
     -------
     dict
         ``run_dir``, ``num_timesteps`` (agent steps), ``env_steps``, ``wall_time_s``,
-        ``done``, ``hold_k``, ``algo``,
+        ``done``, ``stopped`` (``"budget"`` or ``"plateau"``), ``hold_k``, ``algo``,
         ``key``, ``seed``.
     """
     import torch
@@ -250,8 +256,9 @@ def train(algo: str, hyperparams: str | Path, key: str, seed: int, run_dir: str 
             _cut_logs(run_dir, done_steps, 1 if run.vec_env else run.n_envs, k)
         summary = {"run_dir": str(run_dir), "algo": algo, "key": run.key, "seed": seed,
                    "hold_k": k, "n_timesteps": run.n_timesteps}
-        if done_steps >= run.n_timesteps and state.get("done"):
+        if state.get("done") and (done_steps >= run.n_timesteps or state.get("stopped")):
             return {**summary, "num_timesteps": done_steps, "done": True,
+                    "stopped": str(state.get("stopped", "budget")),
                     "env_steps": int(state["env_steps"]),
                     "wall_time_s": float(state["wall_time_s"])}
         venv = _training_env(run, run_dir, seed, ckpt)
@@ -274,7 +281,8 @@ def train(algo: str, hyperparams: str | Path, key: str, seed: int, run_dir: str 
         ckpt_cb = Checkpointer(run_dir, checkpoint_freq, eval_freq if n_eval_episodes else 0,
                                evaluate if n_eval_episodes else None, save_buffer,
                                float(state.get("wall_time_s", 0.0)), k,
-                               int(state.get("env_steps", 0)))
+                               int(state.get("env_steps", 0)),
+                               plateau if n_eval_episodes and eval_freq else None)
         callbacks: list[Any] = [ckpt_cb]
         if progress:
             callbacks.append(ProgressBar(run.n_timesteps, model.num_timesteps))
@@ -282,12 +290,14 @@ def train(algo: str, hyperparams: str | Path, key: str, seed: int, run_dir: str 
         if remaining > 0:
             model.learn(total_timesteps=remaining, callback=callbacks, reset_num_timesteps=False,
                         progress_bar=False)
-        if n_eval_episodes and ckpt_cb.last_eval != model.num_timesteps:
+        if (n_eval_episodes and ckpt_cb.stopped is None
+                and ckpt_cb.last_eval != model.num_timesteps):
             ckpt_cb.eval_now()
         ckpt_cb.save(done=True)
         venv.close()
         eval_env.close()
         return {**summary, "num_timesteps": int(model.num_timesteps), "done": True,
+                "stopped": ckpt_cb.stopped or "budget",
                 "env_steps": ckpt_cb.env_steps, "wall_time_s": ckpt_cb.wall_time()}
     finally:
         lock.close()
