@@ -203,9 +203,9 @@ class Checkpointer(BaseCallback):
         if venv is not None:
             venv.save(str(tmp / "vecnormalize.pkl"))
             ObsNormalizer.from_vecnormalize(venv).save(tmp / OBS_NORM_FILE)
-        state = {"num_timesteps": n, "env_steps": self.env_steps,
-                 "wall_time_s": self.wall_time(), "done": done,
-                 "last_eval": self.last_eval, "hold_k": self.k}
+        state: dict[str, Any] = {"num_timesteps": n, "env_steps": self.env_steps,
+                                 "wall_time_s": self.wall_time(), "done": done,
+                                 "last_eval": self.last_eval, "hold_k": self.k}
         if self.stopped is not None:
             state["stopped"] = self.stopped
         (tmp / STATE_FILE).write_text(json.dumps(state, indent=1) + "\n", encoding="utf-8")
