@@ -5,17 +5,21 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 QUICK_OUT ?= scratch/quick
 # Every controller (pftc and aftc: the tuned variant, and aftc[paper], pftc[paper]) and every
-# committed RL agent.
+# committed RL agent; an agent recipe (baselines/agents/<recipe>/seed<k>/) as one policy, which
+# the leaderboard expands into its seeds and summarises over them.
+RECIPES := $(foreach a,$(sort $(wildcard baselines/agents/*/seed0/agent.json)),--policy \
+	sb3:$(patsubst %/,%,$(dir $(patsubst %/,%,$(dir $(a))))))
 POLICIES := --policy ctc --policy smc --policy smc_oracle --policy pftc --policy pftc_oracle \
 	--policy aftc --policy aftc_oracle --policy 'pftc?variant=paper' --policy 'aftc?variant=paper' \
-	$(foreach a,$(sort $(wildcard baselines/agents/*/agent.json)),--policy sb3:$(patsubst %/,%,$(dir $(a))))
+	$(foreach a,$(sort $(wildcard baselines/agents/*/agent.json)),--policy sb3:$(patsubst %/,%,$(dir $(a)))) \
+	$(RECIPES)
 
 # The oracles told the true effectiveness of a lost actuator instead of its lost torque (in the
 # full leaderboards, not in the quick one).
 EFFECTIVENESS_ORACLES := $(foreach o,smc_oracle pftc_oracle aftc_oracle,--policy '$(o)?oracle_model=effectiveness')
 
 .PHONY: run test test-slow lint leaderboard leaderboard-contact cohorts perf wheel-check clean \
-	tune-all tune-estimate
+	tune-all tune-estimate rl rl-estimate rl-status rl-study
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -87,6 +91,35 @@ tune-all: tune-estimate
 	MUJOCO_GL=egl nohup $(VENV)/bin/exo-gym tune-all $(TUNE_ALL) --no-estimate \
 	  >> $(TUNE_OUT)/tune-all.log 2>&1 &
 	@echo "tune-all runs in the background: tail -f $(TUNE_OUT)/tune-all.log (rerun to resume)"
+
+# The RL programme (exo_gym/rl/plan.py, docs/rl.md): pure PPO and pure SAC, residual PPO over
+# the SMC, PFTC and AFTC, and PPO with the AFTC's fault estimate in its observation (its
+# comparison: pure PPO), 3 training seeds each, on the vector env; each run's budget is 5 M env
+# steps, or less once its evaluation curve plateaus. rl-estimate measures every recipe now and
+# prints the wall time of each run left; rl prints it, then trains in the background (log:
+# $(RL_OUT)/rl.log, state: $(RL_OUT)/plan.json; `make rl` again resumes) and exports each agent
+# to baselines/agents/<recipe>/seed<k>/, with the recipe's learning curves over seeds.
+# rl-study: the Optuna study whose best set the programme's PPO recipes take
+# (baselines/hyperparams/study/ppo.yml), in the background (log: $(RL_OUT)/study.log).
+RL_OUT ?= baselines/runs
+RL_JOBS ?= 2
+rl-estimate: $(STAMP)
+	MUJOCO_GL=egl $(PY) -m exo_gym.rl.plan estimate --jobs $(RL_JOBS) --runs-dir $(RL_OUT)
+
+rl: rl-estimate
+	mkdir -p $(RL_OUT)
+	MUJOCO_GL=egl nohup $(PY) -m exo_gym.rl.plan run --no-estimate --jobs $(RL_JOBS) \
+	  --runs-dir $(RL_OUT) >> $(RL_OUT)/rl.log 2>&1 &
+	@echo "the RL programme runs in the background: tail -f $(RL_OUT)/rl.log (make rl-status; rerun to resume)"
+
+rl-status: $(STAMP)
+	$(PY) -m exo_gym.rl.plan status --runs-dir $(RL_OUT)
+
+rl-study: $(STAMP)
+	mkdir -p $(RL_OUT)
+	MUJOCO_GL=egl nohup $(PY) baselines/study.py --algo ppo --trials 20 --trial-env-steps 300000 \
+	  --no-progress >> $(RL_OUT)/study.log 2>&1 &
+	@echo "the study runs in the background: tail -f $(RL_OUT)/study.log (rerun to resume)"
 
 perf: $(STAMP)
 	MUJOCO_GL=egl $(VENV)/bin/exo-gym perf --out results --repeats 3 --episodes 32 --episode-s 4

@@ -419,6 +419,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--measure-steps", type=int, default=2500,
                    help="agent steps of each recipe's throughput measurement")
     p.add_argument("--no-plateau", action="store_true", help="train every run to its budget")
+    p.add_argument("--no-estimate", action="store_true",
+                   help="run: start at once (the estimate was printed by `estimate`)")
     p.add_argument("--runs-dir", type=Path, default=BASELINES / "runs")
     p.add_argument("--agents-dir", type=Path, default=BASELINES / "agents")
     args = p.parse_args(argv)
@@ -432,8 +434,9 @@ def main(argv: list[str] | None = None) -> int:
         for r in runs:
             print(f"{r.name:34s} {json.dumps(run_state(r))}")
         return 0
-    rows = estimate(runs, args.budget_env_steps, args.measure_steps)
-    print(format_estimate(rows, args.jobs), flush=True)
+    if not (args.action == "run" and args.no_estimate):
+        rows = estimate(runs, args.budget_env_steps, args.measure_steps)
+        print(format_estimate(rows, args.jobs), flush=True)
     if args.action == "run":
         run_plan(runs, args.budget_env_steps, args.jobs, None if args.no_plateau else PLATEAU,
                  BASELINES, args.runs_dir, args.agents_dir)
