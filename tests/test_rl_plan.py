@@ -12,8 +12,8 @@ import pytest
 import yaml
 
 from exo_gym.rl.plan import (
-    EVAL_EVERY_ENV_STEPS,
     EVAL_EPISODES,
+    EVAL_EVERY_ENV_STEPS,
     PLATEAU,
     PROGRAMME,
     SEEDS,
