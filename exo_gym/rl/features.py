@@ -26,11 +26,14 @@ reset the features are those of a fresh AFTC: zero estimate, no flag. Training
 over copies) and evaluation (:class:`exo_gym.rl.policy.AgentPolicyVector`) run the same
 sequence, so a reloaded agent sees the same bits it was trained on.
 
-FDI thresholds. The AFTC picks its threshold set (clean or noisy) from the scenario card
-(``fdi_condition = "auto"``). Over copies each copy keeps its scenario, and the AFTC over
-copies picks per copy. One training env draws a new scenario at every reset
-(:class:`~exo_gym.rl.wrappers.TuneSuiteEnv`), so on one env an observer per condition is
-kept and the episode's card chooses at reset.
+One env that changes scenario. An observer reads its env's nominal model, which follows
+that env's own state (with the pinned ground's event heel strikes, its support phase),
+and the AFTC picks its threshold set (clean or noisy) from the scenario card
+(``fdi_condition = "auto"``). Over copies each copy keeps its scenario and the AFTC over
+copies does both per copy. One training env draws a new scenario, and steps another
+env, at every reset (:class:`~exo_gym.rl.wrappers.TuneSuiteEnv`), so on one env an
+observer is kept per (nominal model, condition), built on first use, and the episode
+chooses at reset.
 """
 
 from __future__ import annotations
@@ -112,27 +115,32 @@ class FaultFeatures:
     """
 
     def __init__(self, env: Any, params: Mapping[str, Any], vector: bool = False) -> None:
-        p = AFTCParams.from_mapping(dict(params))
+        self.params = AFTCParams.from_mapping(dict(params))
         self._env = env
         self.vector = bool(vector)
-        self._by_condition: dict[bool, AppliedTorqueObserver] = {}
-        self._auto = p.fdi_condition == "auto" and not self.vector
+        self._observers: dict[tuple[int, bool], AppliedTorqueObserver] = {}
         if self.vector:
-            self.observer: AppliedTorqueObserver = AppliedTorqueObserverVector(env, p)
-        elif self._auto:
-            for noisy in (False, True):
-                q = AFTCParams.from_mapping({**p.to_dict(),
-                                             "fdi_condition": "noisy" if noisy else "clean"})
-                self._by_condition[noisy] = AppliedTorqueObserver(env, q)
-            self.observer = self._by_condition[False]
+            self.observer: AppliedTorqueObserver = AppliedTorqueObserverVector(env, self.params)
         else:
-            self.observer = AppliedTorqueObserver(env, p)
+            self.observer = self._one_env_observer()
         self.num_envs = self.observer.num_envs
+
+    def _one_env_observer(self) -> AppliedTorqueObserver:
+        """The observer of the env's current nominal model and operating condition."""
+        p = self.params
+        noisy = (bool(is_noisy_scenario(self._env)) if p.fdi_condition == "auto"
+                 else p.fdi_condition == "noisy")
+        key = (id(getattr(self._env, "unwrapped", self._env).nominal), noisy)
+        if key not in self._observers:
+            q = AFTCParams.from_mapping({**p.to_dict(),
+                                         "fdi_condition": "noisy" if noisy else "clean"})
+            self._observers[key] = AppliedTorqueObserver(self._env, q)
+        return self._observers[key]
 
     def reset(self, mask: np.ndarray | None = None) -> None:
         """Start the copies in ``mask`` (default all) afresh, after their env reset."""
-        if self._auto:
-            self.observer = self._by_condition[bool(is_noisy_scenario(self._env))]
+        if not self.vector:
+            self.observer = self._one_env_observer()
         if isinstance(self.observer, VectorController):
             self.observer.reset(mask=mask)
         else:
