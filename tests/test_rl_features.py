@@ -303,3 +303,16 @@ def test_one_training_env_keeps_an_observer_per_scenario_env_and_condition() -> 
         assert seen[name] is observer  # built once, kept
         env.step(np.zeros(7))
     env.close()
+
+
+def test_a_residual_controller_follows_the_scenario_env_it_steps() -> None:
+    from exo_gym.rl.wrappers import ResidualController, TuneSuiteEnv
+
+    tune = TuneSuiteEnv("tune", {"duration": 0.05})
+    env = ResidualController(tune, 0.1, "aftc")
+    for name in ("tune_bias", "tune_noise_only"):
+        env.reset(options={"scenario": name, "episode_seed": 100000})
+        assert env.controller.nominal is tune.nominal
+        assert env.controller.fdi_noisy == (name == "tune_noise_only")
+        env.step(np.zeros(7))
+    env.close()

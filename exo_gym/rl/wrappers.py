@@ -260,7 +260,10 @@ class ResidualController(gym.Wrapper):
     """A bounded agent correction added to a model-based controller's torque.
 
     torque = clip(controller(obs) + fraction * limits * a, -limits, limits), with the
-    controller stepped on every env step (its own state, reset with the env).
+    controller stepped on every env step (its own state, reset with the env). A controller
+    reads its env's nominal model, which follows that env's state (its support phase);
+    over a :class:`TuneSuiteEnv`, which steps another env per scenario, one controller is
+    kept per nominal model (built on first use) and the episode's is taken at reset.
 
     Parameters
     ----------
@@ -277,7 +280,9 @@ class ResidualController(gym.Wrapper):
     def __init__(self, env: gym.Env, fraction: float = 0.1, controller: str = "pftc",
                  controller_params: Mapping[str, Any] | None = None) -> None:
         super().__init__(env)
-        self.controller = make_controller(env, controller, controller_params)
+        self._make = (controller, controller_params)
+        self._controllers: dict[int, Any] = {}
+        self.controller = self._current_controller()
         self.torque_map = TorqueMap(env.unwrapped.torque_limits, fraction)  # type: ignore[attr-defined]
         self.action_space = unit_box()
         self._obs: np.ndarray | None = None
@@ -287,6 +292,7 @@ class ResidualController(gym.Wrapper):
               options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         """Reset the env and the controller."""
         obs, info = self.env.reset(seed=seed, options=options)
+        self.controller = self._current_controller()
         self.controller.reset(seed=seed)
         self._obs = obs
         self.last_correction = np.zeros(N_JOINTS)
@@ -303,6 +309,14 @@ class ResidualController(gym.Wrapper):
         self.controller.observe_info(info)
         self._obs = obs
         return obs, reward, terminated, truncated, info
+
+
+    def _current_controller(self) -> Any:
+        """The controller of the env's current nominal model (built on first use)."""
+        key = id(self.env.unwrapped.nominal)  # type: ignore[attr-defined]
+        if key not in self._controllers:
+            self._controllers[key] = make_controller(self.env, *self._make)
+        return self._controllers[key]
 
 
 def make_controller(env: gym.Env, name: str, params: Mapping[str, Any] | None) -> Any:
