@@ -8,7 +8,12 @@
   hold, and domain randomisation over the ``tune`` suite.
 * :func:`make_sb3_vec_env`: an SB3 ``VecEnv`` over the batched vector env (the wrappers
   in vector form; bit for bit a ``DummyVecEnv`` of single envs).
-* :func:`exo_gym.rl.training.train`: resumable SB3 training (``baselines/train.py``).
+* :func:`exo_gym.rl.training.train`: resumable SB3 training (``baselines/train.py``),
+  with the plateau stop rule of :mod:`exo_gym.rl.plateau`.
+* :mod:`exo_gym.rl.features`: the AFTC's fault estimate and FDI flags as observations
+  (``fault_features``).
+* :mod:`exo_gym.rl.curves`: learning curves over training seeds; :mod:`exo_gym.rl.study`:
+  the Optuna study; :mod:`exo_gym.rl.plan`: the training programme (``make rl``).
 """
 
 from __future__ import annotations

@@ -262,9 +262,12 @@ def estimate(runs: Sequence[Run], budget_env_steps: int, measure_steps: int = 25
     """
     from exo_gym.env.config import make_config
 
+    from tqdm import tqdm
+
     cache = dict(measured or {})
     rows = []
-    for run in runs:
+    for run in tqdm(runs, desc="estimate (measuring each recipe once)", unit="run",
+                    disable=measured is not None):
         state = run_state(run)
         left = 0 if state["done"] else max(0, budget_env_steps - state["env_steps"])
         if run.recipe.name not in cache and left:
