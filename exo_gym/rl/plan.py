@@ -260,9 +260,9 @@ def estimate(runs: Sequence[Run], budget_env_steps: int, measure_steps: int = 25
         One per run: ``run``, ``env_steps_done``, ``env_steps_left``, ``agent_steps_per_s``,
         ``estimate_s`` (0 when done).
     """
-    from exo_gym.env.config import make_config
-
     from tqdm import tqdm
+
+    from exo_gym.env.config import make_config
 
     cache = dict(measured or {})
     rows = []
