@@ -386,7 +386,7 @@ def run_plan(runs: Sequence[Run], budget_env_steps: int, jobs: int = 2,
                 rc = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, env=env,
                                     cwd=str(baselines.parent), check=False).returncode
             ledger.record(run, running=False, returncode=rc,
-                          session_wall_s=round(time.time() - t0, 1))
+                          process_wall_s=round(time.time() - t0, 1))
             print(f"{run.name}: {'done' if rc == 0 else f'failed ({rc})'}; "
                   f"{json.dumps(run_state(run))}", flush=True)
 
