@@ -49,7 +49,8 @@ ExoFault-v0-residual:
 
 # Pure SAC on the batched vector env: 18 copies (each tune scenario twice); every vector
 # step adds 18 transitions and takes gradient_steps updates (SB3: per env step of the
-# VecEnv), so 2 updates per 18 transitions instead of one per transition on one env.
+# VecEnv), so 2 updates per 18 transitions instead of one per transition on one env. The
+# buffer holds every transition of a 5 M env-step budget (500 000 agent steps).
 ExoFault-v0-vec:
   n_timesteps: 500000
   policy: MlpPolicy
@@ -61,7 +62,7 @@ ExoFault-v0-vec:
   n_envs: 18
   vec_env: true
   learning_rate: 3.0e-4
-  buffer_size: 1000000
+  buffer_size: 500000
   learning_starts: 10000
   batch_size: 256
   tau: 0.005
