@@ -130,3 +130,36 @@ def test_a_tiny_plan_trains_exports_and_writes_the_recipe(tmp_path: Path) -> Non
     again = run_plan(runs, 720, jobs=1, plateau=None, runs_dir=tmp_path / "runs",
                      agents_dir=tmp_path / "agents", extra=TINY)
     assert set(again["runs"]) == {"tiny_pure/seed0", "tiny_pure/seed1"}
+
+
+def test_vector_evaluation_runs_each_copys_first_episode() -> None:
+    import numpy as np
+
+    from exo_gym.faults import load_suite
+    from exo_gym.rl.callbacks import run_episodes, run_episodes_vec
+    from exo_gym.rl.vec_env import make_sb3_vec_env
+    from exo_gym.rl.wrappers import TuneSuiteEnv, make_agent_env
+
+    suite = load_suite("tune")
+    names = ["tune_bias", "tune_bias", "tune_paper"]
+    cards = [suite.scenarios[suite.scenario_names.index(n)] for n in names]
+    seeds = [100001, 100001, 100002]
+    venv = make_sb3_vec_env("ExoFault-v0", 3, seed=None, agent_hz=100, scenario=cards,
+                            duration=0.3)
+
+    def still(obs: np.ndarray) -> np.ndarray:
+        return np.zeros((len(obs), 7), dtype=np.float32) + 0.05
+
+    rows = run_episodes_vec(still, venv, seeds)
+    venv.close()
+    assert len(rows) == 3 and rows[0] == rows[1]  # the same episode, the same numbers
+    assert all(0.0 < r["episode_time_s"] <= 0.3 + 1e-9 for r in rows)
+    env = make_agent_env(TuneSuiteEnv("tune", {"duration": 0.3}), 100)
+    single = run_episodes(lambda o: still(o[None])[0], env,
+                          list(zip(names, seeds, strict=True)))
+    env.close()
+    for a, b in zip(rows, single, strict=True):  # the one-env path, up to float32 rewards
+        assert a["episode_time_s"] == b["episode_time_s"] and a["fell"] == b["fell"]
+        assert a["return"] == pytest.approx(b["return"], rel=1e-3)
+    with pytest.raises(ValueError, match="one seed per copy"):
+        run_episodes_vec(still, make_sb3_vec_env("ExoFault-v0", 2, duration=0.05), [1])

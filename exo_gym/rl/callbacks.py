@@ -86,6 +86,45 @@ def run_episodes(predict: Callable[[np.ndarray], np.ndarray], env: Any,
     return out
 
 
+def run_episodes_vec(predict: Callable[[np.ndarray], np.ndarray], venv: Any,
+                     seeds: Sequence[int]) -> list[dict[str, float]]:
+    """:func:`run_episodes` over the copies of an SB3 vector env: every copy runs its
+    first episode from its own seed, all at once, deterministic.
+
+    Parameters
+    ----------
+    predict : callable
+        Observations (n, n_obs) -> unit actions (n, 7).
+    venv : ExoSB3VecEnv
+        :func:`exo_gym.rl.make_sb3_vec_env` with one copy per episode (its scenario
+        set per copy), ``info_keys`` holding ``time`` and ``fell``.
+    seeds : sequence of int
+        Episode seed of each copy.
+
+    Returns
+    -------
+    list of dict
+        As :func:`run_episodes`, in copy order; ``return`` sums the copy's rewards (the
+        float32 rewards of SB3's interface, summed in float64).
+    """
+    n = int(venv.num_envs)
+    if len(seeds) != n:
+        raise ValueError(f"seeds must hold one seed per copy ({n}), got {len(seeds)}")
+    venv.seed_copies(seeds)
+    obs = venv.reset()
+    total = np.zeros(n)
+    ended = np.zeros(n, dtype=bool)
+    out: list[dict[str, float]] = [{} for _ in range(n)]
+    while not ended.all():
+        obs, reward, done, infos = venv.step(predict(obs))
+        total[~ended] += reward[~ended]
+        for i in np.flatnonzero(done & ~ended).tolist():
+            out[i] = {"return": float(total[i]), "episode_time_s": float(infos[i]["time"]),
+                      "fell": float(bool(infos[i]["fell"]))}
+        ended |= done
+    return out
+
+
 class Checkpointer(BaseCallback):
     """Evaluate and checkpoint every ``freq`` agent steps (and once at the start).
 

@@ -215,13 +215,35 @@ def measure(recipe: Recipe, agent_steps: int, baselines: Path = BASELINES) -> di
 
 
 def _eval_cost(run: Any, env_steps: int = 1000) -> float:
-    """Seconds per env step of the evaluation env (one env, the agent's wrappers), with
-    zero actions, over ``env_steps`` steps (episodes restarted as they end)."""
+    """Seconds per episode env step of the evaluation env, with zero actions, over
+    ``env_steps`` steps: on the vector env (a vector-env run evaluates there, one copy per
+    episode) the time of a step of all :data:`EVAL_EPISODES` copies over their number,
+    else one env with the agent's wrappers (episodes restarted as they end)."""
     import numpy as np
 
+    s = run.spec
+    if run.vec_env:
+        from exo_gym.faults import load_suite
+        from exo_gym.rl.vec_env import make_sb3_vec_env
+        from exo_gym.rl.wrappers import DEFAULT_ENV_ID
+
+        suite = load_suite(s.suite)
+        cards = [suite.scenarios[i % len(suite.scenarios)] for i in range(EVAL_EPISODES)]
+        venv = make_sb3_vec_env(DEFAULT_ENV_ID, EVAL_EPISODES, seed=0,
+                                residual=s.residual_fraction, controller=s.controller,
+                                controller_params=s.controller_params,
+                                fault_features=s.fault_features, scenario=cards,
+                                **s.env_kwargs)
+        venv.reset()
+        actions = np.zeros((EVAL_EPISODES, 7), dtype=np.float32)
+        t0 = time.perf_counter()
+        for _ in range(env_steps):
+            venv.step(actions)
+        cost = (time.perf_counter() - t0) / env_steps / EVAL_EPISODES
+        venv.close()
+        return cost
     from exo_gym.rl.wrappers import TuneSuiteEnv, make_agent_env
 
-    s = run.spec
     env = make_agent_env(TuneSuiteEnv(s.suite, s.env_kwargs), None, s.residual_fraction,
                          s.controller, s.controller_params, s.fault_features)
     env.reset(seed=0)

@@ -264,20 +264,7 @@ def train(algo: str, hyperparams: str | Path, key: str, seed: int, run_dir: str 
         venv = _training_env(run, run_dir, seed, ckpt)
         model = _model(algo, run, venv, seed, ckpt, done_steps)
         save_buffer = algo in OFF_POLICY and _buffer_bytes(model) <= MAX_BUFFER_BYTES
-        eval_env = make_agent_env(TuneSuiteEnv(run.spec.suite, run.spec.env_kwargs),
-                                  run.spec.agent_hz, run.spec.residual_fraction,
-                                  run.spec.controller, run.spec.controller_params,
-                                  run.spec.fault_features)
-        episodes = eval_episodes(eval_env.unwrapped.suite, n_eval_episodes)  # type: ignore[attr-defined]
-
-        def evaluate(m: Any) -> list[dict[str, float]]:
-            vn = m.get_vec_normalize_env()
-
-            def predict(obs: np.ndarray) -> np.ndarray:
-                x = vn.normalize_obs(obs) if vn is not None else obs
-                return m.predict(x, deterministic=True)[0]
-            return run_episodes(predict, eval_env, episodes)
-
+        evaluate, close_eval = _evaluator(run, n_eval_episodes)
         ckpt_cb = Checkpointer(run_dir, checkpoint_freq, eval_freq if n_eval_episodes else 0,
                                evaluate if n_eval_episodes else None, save_buffer,
                                float(state.get("wall_time_s", 0.0)), k,
@@ -295,12 +282,50 @@ def train(algo: str, hyperparams: str | Path, key: str, seed: int, run_dir: str 
             ckpt_cb.eval_now()
         ckpt_cb.save(done=True)
         venv.close()
-        eval_env.close()
+        close_eval()
         return {**summary, "num_timesteps": int(model.num_timesteps), "done": True,
                 "stopped": ckpt_cb.stopped or "budget",
                 "env_steps": ckpt_cb.env_steps, "wall_time_s": ckpt_cb.wall_time()}
     finally:
         lock.close()
+
+
+def _evaluator(run: RunConfig, n: int) -> tuple[Any, Any]:
+    """``(evaluate(model) -> per-episode dicts, close())`` on ``n`` fixed tune episodes
+    (:func:`eval_episodes`), deterministic.
+
+    A run on the vector env evaluates on it too: one copy per episode, all at once
+    (:func:`~exo_gym.rl.callbacks.run_episodes_vec`, the network given every copy's
+    observation in one batch); a run on single envs, episode by episode on one env."""
+    from exo_gym.faults import load_suite
+
+    s = run.spec
+    suite = load_suite(s.suite)
+    episodes = eval_episodes(suite, max(n, 1))
+
+    def policy(m: Any) -> Any:
+        vn = m.get_vec_normalize_env()
+
+        def predict(obs: np.ndarray) -> np.ndarray:
+            x = vn.normalize_obs(obs) if vn is not None else obs
+            return m.predict(x, deterministic=True)[0]
+        return predict
+
+    if run.vec_env and n:
+        from exo_gym.rl.callbacks import run_episodes_vec
+        from exo_gym.rl.vec_env import make_sb3_vec_env
+
+        cards = [suite.scenarios[suite.scenario_names.index(name)] for name, _ in episodes]
+        venv = make_sb3_vec_env(DEFAULT_ENV_ID, len(episodes), seed=None, agent_hz=s.agent_hz,
+                                residual=s.residual_fraction, controller=s.controller,
+                                controller_params=s.controller_params,
+                                fault_features=s.fault_features, scenario=cards,
+                                **s.env_kwargs)
+        seeds = [seed for _, seed in episodes]
+        return (lambda m: run_episodes_vec(policy(m), venv, seeds)), venv.close
+    env = make_agent_env(TuneSuiteEnv(s.suite, s.env_kwargs), s.agent_hz, s.residual_fraction,
+                         s.controller, s.controller_params, s.fault_features)
+    return (lambda m: run_episodes(policy(m), env, episodes)), env.close
 
 
 def _record_run(run_dir: Path, run: Any, algo: str, seed: int, resume: bool,

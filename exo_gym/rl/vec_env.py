@@ -126,6 +126,14 @@ class ExoSB3VecEnv(_VecEnvBase):  # type: ignore[misc,valid-type]
             self._draw = np.random.default_rng(int(seed))
         return super().seed(seed)
 
+    def seed_copies(self, seeds: Sequence[int]) -> None:
+        """Seed copy ``i``'s next reset with ``seeds[i]`` (one seed per copy; without
+        ``suite_seeds``), as :meth:`seed` does with ``seed + i``."""
+        if len(seeds) != self.num_envs or any(isinstance(s, bool) or int(s) < 0 for s in seeds):
+            raise ValueError(f"seeds must be {self.num_envs} non-negative ints (one per copy), "
+                             f"got {list(seeds)!r}")
+        self._seeds = [int(s) for s in seeds]
+
     def reset(self) -> np.ndarray:
         """Reset every copy (with the seeds of :meth:`seed` once), return (n, n_obs)."""
         n = self.num_envs
