@@ -122,3 +122,17 @@ def test_leaderboard_keeps_seed_rows_and_adds_the_recipe(tmp_path: Path) -> None
     assert write_recipes(results[results["policy"] == "ctc"], tmp_path / "plain",
                          HEADLINE) == []
     assert not (tmp_path / "plain" / "recipes.csv").exists()
+
+
+def test_the_leaderboard_command_expands_a_recipe(tmp_path: Path) -> None:
+    import argparse
+
+    from exo_gym.benchmark.commands_leaderboard import selection
+
+    d = _recipe_dir(tmp_path, (0, 1))
+    args = argparse.Namespace(scenario=["nominal"], seeds="2", suite="paper",
+                              policy=[f"ctc,sb3:{d}"], trust_pickle=True)
+    _, seeds, specs = selection(args)
+    assert seeds == [0, 1]
+    assert [s.name for s in specs] == ["ctc", f"sb3:{d}/seed0", f"sb3:{d}/seed1"]
+    assert all(s.params == {"trust_pickle": True} for s in specs[1:])
