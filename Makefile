@@ -99,10 +99,12 @@ tune-all: tune-estimate
 # prints the wall time of each run left; rl prints it, then trains in the background (log:
 # $(RL_OUT)/rl.log, state: $(RL_OUT)/plan.json; `make rl` again resumes) and exports each agent
 # to baselines/agents/<recipe>/seed<k>/, with the recipe's learning curves over seeds.
-# rl-study: the Optuna study whose best set the programme's PPO recipes take
-# (baselines/hyperparams/study/ppo.yml), in the background (log: $(RL_OUT)/study.log).
+# rl-study (before rl): the Optuna study whose best set the programme's PPO recipes take
+# (baselines/hyperparams/study/ppo.yml; RL_STUDY_ALGO=sac for SAC's), in the background
+# (log: $(RL_OUT)/study.log; rerun to resume).
 RL_OUT ?= baselines/runs
 RL_JOBS ?= 2
+RL_STUDY_ALGO ?= ppo
 rl-estimate: $(STAMP)
 	MUJOCO_GL=egl $(PY) -m exo_gym.rl.plan estimate --jobs $(RL_JOBS) --runs-dir $(RL_OUT)
 
@@ -117,8 +119,8 @@ rl-status: $(STAMP)
 
 rl-study: $(STAMP)
 	mkdir -p $(RL_OUT)
-	MUJOCO_GL=egl nohup $(PY) baselines/study.py --algo ppo --trials 20 --trial-env-steps 300000 \
-	  --no-progress >> $(RL_OUT)/study.log 2>&1 &
+	MUJOCO_GL=egl nohup $(PY) baselines/study.py --algo $(RL_STUDY_ALGO) --trials 20 \
+	  --trial-env-steps 300000 --no-progress >> $(RL_OUT)/study.log 2>&1 &
 	@echo "the study runs in the background: tail -f $(RL_OUT)/study.log (rerun to resume)"
 
 perf: $(STAMP)
