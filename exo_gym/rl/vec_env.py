@@ -34,6 +34,7 @@ import gymnasium as gym
 import numpy as np
 
 from exo_gym.joints import N_JOINTS
+from exo_gym.rl.features import N_FEATURES
 from exo_gym.rl.wrappers import DEFAULT_ENV_ID, TorqueMap, hold_steps, unit_box
 
 try:  # SB3 is an optional dependency (the ``rl`` extra)
@@ -185,7 +186,7 @@ class ExoSB3VecEnv(_VecEnvBase):  # type: ignore[misc,valid-type]
         rng_state: dict[int, Any] = {}
         obs = last_obs = self._obs
         features = self.features
-        end_features = None if features is None else np.zeros((n, features.values().shape[1]))
+        end_features = None if features is None else np.zeros((n, N_FEATURES))
         corr = self.torque_map.scale * np.clip(a, -1.0, 1.0) if self.unit else a
         for _ in range(self.k):
             everyone = bool(running.all())
