@@ -222,7 +222,8 @@ def _rollouts_agree(agent: Path, scenario: str, seed: int) -> dict[str, Any]:
     env = gym.make("ExoFault-v0", **kwargs)
     policy = load_policy(model_path, env)
     wrapped = make_agent_env(gym.make("ExoFault-v0", **kwargs), spec.agent_hz,
-                             spec.residual_fraction, spec.controller, spec.controller_params)
+                             spec.residual_fraction, spec.controller, spec.controller_params,
+                             spec.fault_features)
     obs, _ = wrapped.reset(seed=seed)
     obs_seq, rewards = [], []
     while True:
@@ -237,7 +238,8 @@ def _rollouts_agree(agent: Path, scenario: str, seed: int) -> dict[str, Any]:
     n = rec.n_steps
     assert len(rewards) == -(-n // k)
     for i, (o, r) in enumerate(zip(obs_seq[:-1], rewards[:-1], strict=True)):
-        np.testing.assert_array_equal(o, h_obs[(i + 1) * k])
+        # The env's entries (a fault-aware agent's observation has the features after).
+        np.testing.assert_array_equal(o[:h_obs.shape[1]], h_obs[(i + 1) * k])
         total = 0.0
         for x in h_rew[i * k:(i + 1) * k]:
             total += float(x)
@@ -364,3 +366,15 @@ def test_tiny_ppo_on_the_vector_env_trains_resumes_and_exports(tmp_path: Path) -
     with pytest.raises(ValueError, match="n_envs must be at least the 2 scenarios"):
         _tiny_run(other, "ppo", "ExoFault-v0", ["--vec-env", "--set", "n_steps=64"], 64)
     assert not (other / "ppo_run").exists()  # refused before the run directory is made
+
+
+def test_tiny_fault_aware_ppo_reloads_and_matches_the_harness(tmp_path: Path) -> None:
+    """The fault features (the AFTC's estimate and flags) in training on the vector env,
+    rebuilt by the loaded policy: the harness rollout repeats the training wrappers'."""
+    extra = ["--set", "n_envs=2", "--set", "n_steps=16", "--set", "batch_size=32",
+             "--set", "n_epochs=1"]
+    agent = _tiny_run(tmp_path, "ppo", "ExoFault-v0-vec-fault-aware", extra, 64)
+    spec, _, _, _ = read_agent(agent)
+    assert spec.fault_features is not None and "fdi_threshold" in spec.fault_features
+    out = _rollouts_agree(agent, "tune_bias", 4)
+    assert out["policy"].features is not None

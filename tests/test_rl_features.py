@@ -12,7 +12,6 @@ What the design predicts:
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -237,53 +236,6 @@ def test_feature_space_names_and_bad_options() -> None:
     assert parse_entry("ppo", "k", {"n_timesteps": 1}).spec.fault_features is None
     assert parse_entry("ppo", "k", {"n_timesteps": 1,
                                     "fault_features": True}).spec.fault_features == {}
-
-
-def test_a_trained_fault_aware_agent_reloads_and_reproduces_its_episode(tmp_path: Path) -> None:
-    """Train a tiny fault-aware PPO on the vector env, export it pickle-free, reload it as a
-    harness policy: the harness rollout repeats the training wrappers' episode (observations
-    and summed rewards) bit for bit, the network seeing the features of the wrappers."""
-    from exo_gym.benchmark.runner import rollout
-    from exo_gym.rl.export import export_agent
-    from exo_gym.rl.policy import load_policy, read_agent
-    from exo_gym.rl.training import train
-    from exo_gym.rl.wrappers import make_agent_env
-
-    hp = Path(__file__).resolve().parents[1] / "baselines" / "hyperparams" / "ppo.yml"
-    key = "ExoFault-v0-vec-fault-aware"
-    over = {"env_kwargs.duration": 0.3, "n_envs": 9, "n_steps": 8, "batch_size": 24,
-            "n_epochs": 1}
-    run = tmp_path / "run"
-    summary = train("ppo", hp, key, 0, run, overrides=over, n_timesteps=144,
-                    checkpoint_freq=72, eval_freq=72, n_eval_episodes=1, progress=False)
-    agent = tmp_path / "agent"
-    export_agent(run, agent, summary, "test", 0.001)
-    spec, _, model_path, _ = read_agent(agent)
-    assert spec.fault_features is not None and spec.fault_features["fdi_dwell_s"] >= 0.0
-    kwargs = {"scenario": "tune_bias", "duration": 0.3, "disable_env_checker": True}
-    # The policy is built on the env it controls: with the pinned ground's event heel
-    # strikes an observer's nominal model follows its own env's support phase.
-    env = gym.make("ExoFault-v0", **kwargs)
-    policy = load_policy(model_path, env)
-    wrapped = make_agent_env(gym.make("ExoFault-v0", **kwargs), spec.agent_hz,
-                             fault_features=spec.fault_features)
-    obs, _ = wrapped.reset(seed=4)
-    obs_seq, rewards = [], []
-    while True:
-        obs, r, term, trunc, _ = wrapped.step(policy.agent_action(obs))
-        obs_seq.append(obs)
-        rewards.append(r)
-        if term or trunc:
-            break
-    rec = rollout(policy, env, 4)
-    k, h_obs, h_rew = policy.k, rec.data["obs"], rec.data["reward"]
-    assert len(rewards) == -(-rec.n_steps // k)
-    for i, (o, r) in enumerate(zip(obs_seq[:-1], rewards[:-1], strict=True)):
-        assert o[:39].tobytes() == np.asarray(h_obs[(i + 1) * k]).tobytes()
-        total = 0.0
-        for x in h_rew[i * k:(i + 1) * k]:
-            total += float(x)
-        assert total == r
 
 
 def test_one_training_env_keeps_an_observer_per_scenario_env_and_condition() -> None:
