@@ -268,3 +268,15 @@ def test_a_residual_controller_follows_the_scenario_env_it_steps() -> None:
         assert env.controller.fdi_noisy == (name == "tune_noise_only")
         env.step(np.zeros(7))
     env.close()
+
+
+def test_bad_torques_are_refused() -> None:
+    env = gym.make("ExoFault-v0", scenario="nominal", duration=0.05)
+    ff = FaultFeatures(env, resolve_params(None))
+    obs, _ = env.reset(seed=0)
+    ff.reset()
+    with pytest.raises(ValueError, match="tau must be 1 x 7"):
+        ff.update(obs[None], np.zeros((1, 6)))
+    with pytest.raises(ValueError, match="finite"):
+        ff.update(obs[None], np.full((1, 7), np.nan))
+    env.close()

@@ -74,7 +74,11 @@ class AppliedTorqueObserver(AFTC):
 
     def observe(self, obs: np.ndarray, tau: np.ndarray) -> None:
         """Advance on the observations (n, n_obs) and the applied torques (N m, (n, 7))."""
-        self._applied[...] = np.asarray(tau, dtype=np.float64).reshape(self.num_envs, N_JOINTS)
+        t = np.asarray(tau, dtype=np.float64)
+        if t.size != self.num_envs * N_JOINTS or not np.all(np.isfinite(t)):
+            raise ValueError(f"tau must be {self.num_envs} x 7 finite applied torques (N m), got "
+                             f"shape {t.shape}")
+        self._applied[...] = t.reshape(self.num_envs, N_JOINTS)
         np.clip(self._applied, -self.torque_limits, self.torque_limits, out=self._applied)
         self._act(np.asarray(obs, dtype=np.float64).reshape(self.num_envs, -1))
 
