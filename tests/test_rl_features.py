@@ -280,3 +280,36 @@ def test_bad_torques_are_refused() -> None:
     with pytest.raises(ValueError, match="finite"):
         ff.update(obs[None], np.full((1, 7), np.nan))
     env.close()
+
+
+def test_vector_training_env_equals_one_env_training_envs_with_the_features() -> None:
+    """make_sb3_vec_env with the features is, bit for bit, a DummyVecEnv of one-env
+    training envs with them: observations (features included), rewards, dones and
+    terminal observations, through an episode's end."""
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from exo_gym.rl.vec_env import make_sb3_vec_env
+    from exo_gym.rl.wrappers import make_agent_env
+
+    params, n = resolve_params(None), 2
+    fast = make_sb3_vec_env("ExoFault-v0", n, seed=SEED, agent_hz=100,
+                            fault_features=params, scenario=CARD)
+    ref = DummyVecEnv([lambda: make_agent_env(gym.make("ExoFault-v0", scenario=CARD), 100,
+                                              fault_features=params) for _ in range(n)])
+    ref.seed(SEED)
+    net = _Net(N_OBS)
+    oa, ob = fast.reset(), ref.reset()
+    ends = 0
+    for _ in range(30):  # past the first episodes' ends (at most 25 agent steps)
+        assert oa.tobytes() == ob.tobytes()
+        act, _ = net.predict(oa)
+        oa, ra, da, ia = fast.step(act)
+        ob, rb, db, ib = ref.step(act)
+        assert ra.tobytes() == rb.tobytes() and np.array_equal(da, db)
+        for i in np.flatnonzero(da):
+            ends += 1
+            assert (ia[i]["terminal_observation"].tobytes()
+                    == ib[i]["terminal_observation"].tobytes())
+    assert ends >= n
+    fast.close()
+    ref.close()
