@@ -234,7 +234,10 @@ def selection(args: argparse.Namespace) -> tuple[list[Any], list[int], list[Any]
         seeds = seeds or _suite_seeds(suite.seeds)
         suite_policies = list(getattr(suite, "policies", None) or [])
     names = split_list(args.policy) or suite_policies or list(DEFAULT_POLICIES)
-    return scenarios, seeds, [with_trust(PolicySpec.parse(p), args.trust_pickle) for p in names]
+    from exo_gym.benchmark.recipes import expand_recipes
+
+    specs = expand_recipes([PolicySpec.parse(p) for p in names])  # a recipe: one per seed
+    return scenarios, seeds, [with_trust(s, args.trust_pickle) for s in specs]
 
 
 def run(args: argparse.Namespace) -> int:
@@ -264,8 +267,13 @@ def run(args: argparse.Namespace) -> int:
     for p in policies:
         prov[f"parameters of {p.label}"] = policy_source(p.name, p.params, ground)
     out = Path(args.out)
+    from exo_gym.benchmark.leaderboard import HEADLINE
+    from exo_gym.benchmark.recipes import write_recipes
+
+    recipes = write_recipes(df, out, HEADLINE, args.resamples, args.bootstrap_seed)
     summary = write_leaderboard(df, out, prov, n_resamples=args.resamples,
-                                seed=args.bootstrap_seed, sections=args.section or ())
+                                seed=args.bootstrap_seed, sections=args.section or (),
+                                recipes=recipes)
     (out / "provenance.json").write_text(json.dumps(prov, indent=2) + "\n", encoding="utf-8")
     written = [out / "leaderboard.md", out / "leaderboard.csv"]
     if not args.no_figures:

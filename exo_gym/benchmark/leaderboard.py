@@ -32,6 +32,11 @@ fall; the table gives, per policy and scenario, its mean over seeds and how many
 fell. Sections (``sections=``): another result directory's overall table and time walked
 (e.g. the contact ground's, ``results/contact``), read from its ``leaderboard.csv``,
 ``provenance.json`` and episode store.
+
+Recipes: trained agents given as one agent per training seed (``sb3:<recipe dir>``,
+:mod:`exo_gym.benchmark.recipes`) keep a row per seed, and a section and ``recipes.csv``
+add each recipe's mean with its 95 % Student t interval over the training seeds
+(``write_leaderboard(..., recipes=...)``).
 """
 
 from __future__ import annotations
@@ -495,6 +500,7 @@ def section(directory: str | Path) -> list[str]:
 def write_leaderboard(
     results: Any, out_dir: str | Path, provenance: Mapping[str, Any],
     n_resamples: int = 2000, seed: int = 0, sections: Sequence[str | Path] = (),
+    recipes: Sequence[str] = (),
 ) -> Any:
     """Write ``leaderboard.md`` and ``leaderboard.csv`` into ``out_dir``.
 
@@ -509,6 +515,9 @@ def write_leaderboard(
         Bootstrap settings (see :func:`summarize`).
     sections : sequence of str or Path
         Other leaderboard directories summarised at the end (:func:`section`).
+    recipes : sequence of str
+        Markdown lines of the recipes over training seeds
+        (:func:`exo_gym.benchmark.recipes.write_recipes`), after the diagnostics.
 
     Returns
     -------
@@ -541,6 +550,7 @@ def write_leaderboard(
         lines += ["### Time walked", "", *_walked(results, policies, oracle)]
     if len(results):
         lines += _diagnostics_lines(results, policies, n_resamples, seed)
+        lines += list(recipes)
     lines += ["### All metrics, all scenarios pooled", ""]
     lines += [*_table(summary, OVERALL, METRIC_NAMES, policies), ""]
     for scenario in sorted(s for s in summary["scenario"].unique() if s != OVERALL):

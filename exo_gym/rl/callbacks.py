@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
+from exo_gym.rl.plateau import PlateauRule
 from exo_gym.rl.policy import OBS_NORM_FILE, ObsNormalizer
 
 EVAL_COLUMNS: tuple[str, ...] = ("agent_steps", "env_steps", "wall_time_s", "mean_return",
@@ -85,6 +86,45 @@ def run_episodes(predict: Callable[[np.ndarray], np.ndarray], env: Any,
     return out
 
 
+def run_episodes_vec(predict: Callable[[np.ndarray], np.ndarray], venv: Any,
+                     seeds: Sequence[int]) -> list[dict[str, float]]:
+    """:func:`run_episodes` over the copies of an SB3 vector env: every copy runs its
+    first episode from its own seed, all at once, deterministic.
+
+    Parameters
+    ----------
+    predict : callable
+        Observations (n, n_obs) -> unit actions (n, 7).
+    venv : ExoSB3VecEnv
+        :func:`exo_gym.rl.make_sb3_vec_env` with one copy per episode (its scenario
+        set per copy), ``info_keys`` holding ``time`` and ``fell``.
+    seeds : sequence of int
+        Episode seed of each copy.
+
+    Returns
+    -------
+    list of dict
+        As :func:`run_episodes`, in copy order; ``return`` sums the copy's rewards (the
+        float32 rewards of SB3's interface, summed in float64).
+    """
+    n = int(venv.num_envs)
+    if len(seeds) != n:
+        raise ValueError(f"seeds must hold one seed per copy ({n}), got {len(seeds)}")
+    venv.seed_copies(seeds)
+    obs = venv.reset()
+    total = np.zeros(n)
+    ended = np.zeros(n, dtype=bool)
+    out: list[dict[str, float]] = [{} for _ in range(n)]
+    while not ended.all():
+        obs, reward, done, infos = venv.step(predict(obs))
+        total[~ended] += reward[~ended]
+        for i in np.flatnonzero(done & ~ended).tolist():
+            out[i] = {"return": float(total[i]), "episode_time_s": float(infos[i]["time"]),
+                      "fell": float(bool(infos[i]["fell"]))}
+        ended |= done
+    return out
+
+
 class Checkpointer(BaseCallback):
     """Evaluate and checkpoint every ``freq`` agent steps (and once at the start).
 
@@ -106,12 +146,15 @@ class Checkpointer(BaseCallback):
         Env steps per agent step (at most; fewer when an episode ends inside a hold).
     env_steps_offset : int
         Env steps of earlier sessions of this run.
+    plateau : PlateauRule, optional
+        Stop training once the evaluation curve (all of ``eval.csv``) has plateaued
+        (:mod:`exo_gym.rl.plateau`); :attr:`stopped` then says ``"plateau"``.
     """
 
     def __init__(self, run_dir: Path, freq: int, eval_freq: int,
                  evaluate: Callable[[Any], list[dict[str, float]]] | None,
                  save_replay_buffer: bool, wall_time_offset: float, hold_k: int,
-                 env_steps_offset: int = 0) -> None:
+                 env_steps_offset: int = 0, plateau: PlateauRule | None = None) -> None:
         super().__init__()
         if freq < 1:
             raise ValueError(f"checkpoint_freq must be >= 1 agent steps, got {freq}")
@@ -127,6 +170,8 @@ class Checkpointer(BaseCallback):
         self._t0 = time.perf_counter()
         self._last_ckpt = -1
         self.last_eval = -1
+        self.plateau = plateau
+        self.stopped: str | None = None
 
     def wall_time(self) -> float:
         """Training wall time of the run so far (s), across sessions."""
@@ -150,7 +195,9 @@ class Checkpointer(BaseCallback):
         # Exact env-step count: the hold reports how many env steps each agent step took.
         for info in self.locals.get("infos", ()):
             self.env_steps += int(info.get("hold_steps", 1))
-        return True
+        # A plateau seen at the rollout's start ends training at its first step (that
+        # step is not trained on; the checkpoint is the model evaluated).
+        return self.stopped is None
 
     def eval_now(self) -> None:
         """Evaluate the current model and append a row to ``eval.csv``."""
@@ -173,6 +220,12 @@ class Checkpointer(BaseCallback):
                 w.writeheader()
             w.writerow(row)
         self.last_eval = n
+        if self.plateau is not None:
+            import pandas as pd
+
+            e = pd.read_csv(path)
+            if self.plateau.plateaued(e["mean_return"].tolist(), e["env_steps"].tolist()):
+                self.stopped = "plateau"
 
     def save(self, done: bool) -> None:
         """Write the checkpoint atomically (a temporary directory, then renames)."""
@@ -189,9 +242,11 @@ class Checkpointer(BaseCallback):
         if venv is not None:
             venv.save(str(tmp / "vecnormalize.pkl"))
             ObsNormalizer.from_vecnormalize(venv).save(tmp / OBS_NORM_FILE)
-        state = {"num_timesteps": n, "env_steps": self.env_steps,
-                 "wall_time_s": self.wall_time(), "done": done,
-                 "last_eval": self.last_eval, "hold_k": self.k}
+        state: dict[str, Any] = {"num_timesteps": n, "env_steps": self.env_steps,
+                                 "wall_time_s": self.wall_time(), "done": done,
+                                 "last_eval": self.last_eval, "hold_k": self.k}
+        if self.stopped is not None:
+            state["stopped"] = self.stopped
         (tmp / STATE_FILE).write_text(json.dumps(state, indent=1) + "\n", encoding="utf-8")
         final, old = self.run_dir / CHECKPOINT_DIR, self.run_dir / (CHECKPOINT_DIR + ".old")
         if old.exists():

@@ -35,6 +35,7 @@ from exo_gym.rl.config import (
     parse_entry,
     read_hyperparams,
 )
+from exo_gym.rl.plateau import PlateauRule
 from exo_gym.rl.types import OFF_POLICY, algorithm_class
 from exo_gym.rl.wrappers import DEFAULT_ENV_ID, TuneSuiteEnv, hold_steps, make_agent_env
 
@@ -46,13 +47,15 @@ MONITOR_KEYS: tuple[str, ...] = ("time", "fell", "scenario")
 def resolve_config(algo: str, hyperparams: str | Path, key: str,
                    overrides: Mapping[str, Any] | None = None,
                    n_timesteps: int | None = None,
-                   stored_params: Mapping[str, Any] | None = None) -> RunConfig:
+                   stored_params: Mapping[str, Any] | None = None,
+                   stored_features: Mapping[str, Any] | None = None) -> RunConfig:
     """Read, override and validate an entry; fill in a residual agent's controller params.
 
     The controller's full parameter set is written into the config so the agent is
     rebuilt with exactly that controller later, whatever the shipped defaults become.
     ``stored_params`` (those of the run being resumed) take the place of the shipped
-    defaults, so a later change of ``envs/params`` does not change a run midway.
+    defaults, so a later change of ``envs/params`` does not change a run midway; the same
+    holds for the AFTC set of the fault features (``fault_features``, ``stored_features``).
     """
     entry = apply_overrides(read_hyperparams(hyperparams, key), dict(overrides or {}))
     if n_timesteps is not None:
@@ -69,6 +72,13 @@ def resolve_config(algo: str, hyperparams: str | Path, key: str,
         else:
             params = resolve(cls.Params, spec.controller, spec.controller_params or {}, True)
         run = replace(run, spec=replace(spec, controller_params=params.to_dict()))
+    if run.spec.fault_features is not None:
+        from exo_gym.rl.features import resolve_params
+
+        given = run.spec.fault_features
+        full = (dict(stored_features) if not given and stored_features is not None
+                else resolve_params(given))
+        run = replace(run, spec=replace(run.spec, fault_features=full))
     if run.vec_env:
         from exo_gym.faults import load_suite
 
@@ -124,7 +134,8 @@ def _make_env_fn(run: RunConfig, run_dir: Path, rank: int, resume: bool) -> Any:
 
         env = make_agent_env(TuneSuiteEnv(run.spec.suite, run.spec.env_kwargs),
                              run.spec.agent_hz, run.spec.residual_fraction,
-                             run.spec.controller, run.spec.controller_params)
+                             run.spec.controller, run.spec.controller_params,
+                             run.spec.fault_features)
         path = run_dir / "monitor" / f"{rank}.monitor.csv"
         return Monitor(env, str(path), info_keywords=MONITOR_KEYS,
                        override_existing=not (resume and path.is_file()))
@@ -144,7 +155,7 @@ def _make_vec_env(run: RunConfig, run_dir: Path, seed: int, resume: bool) -> Any
     env = make_sb3_vec_env(DEFAULT_ENV_ID, run.n_envs, seed=seed, agent_hz=s.agent_hz,
                            residual=s.residual_fraction, controller=s.controller,
                            controller_params=s.controller_params, info_keys=MONITOR_KEYS,
-                           suite=s.suite, **s.env_kwargs)
+                           suite=s.suite, fault_features=s.fault_features, **s.env_kwargs)
     mon = VecMonitor(env, None, info_keywords=MONITOR_KEYS)
     path = run_dir / "monitor" / "0.monitor.csv"
     mon.results_writer = ResultsWriter(str(path), header={"t_start": mon.t_start,
@@ -182,7 +193,8 @@ def _check_same(run_dir: Path, run: RunConfig, algo: str, seed: int) -> None:
 def train(algo: str, hyperparams: str | Path, key: str, seed: int, run_dir: str | Path, *,
           overrides: Mapping[str, Any] | None = None, n_timesteps: int | None = None,
           checkpoint_freq: int = 10_000, eval_freq: int = 10_000, n_eval_episodes: int = 2,
-          progress: bool = True, command: str = "") -> dict[str, Any]:
+          progress: bool = True, command: str = "",
+          plateau: PlateauRule | None = None) -> dict[str, Any]:
     """Train (or continue training) one agent; return the run's summary.
 
     Parameters
@@ -209,12 +221,16 @@ def train(algo: str, hyperparams: str | Path, key: str, seed: int, run_dir: str 
         Show a tqdm progress bar.
     command : str
         The command line, recorded in ``run.json``.
+    plateau : PlateauRule, optional
+        Stop before the budget once the evaluation curve has plateaued
+        (:mod:`exo_gym.rl.plateau`; needs evaluations). A run stopped so is done: running
+        it again only re-exports it.
 
     Returns
     -------
     dict
         ``run_dir``, ``num_timesteps`` (agent steps), ``env_steps``, ``wall_time_s``,
-        ``done``, ``hold_k``, ``algo``,
+        ``done``, ``stopped`` (``"budget"`` or ``"plateau"``), ``hold_k``, ``algo``,
         ``key``, ``seed``.
     """
     import torch
@@ -224,7 +240,7 @@ def train(algo: str, hyperparams: str | Path, key: str, seed: int, run_dir: str 
         raise ValueError(f"seed must be a non-negative int, got {seed!r}")
     run_dir = Path(run_dir)
     run = resolve_config(algo, hyperparams, key, overrides, n_timesteps,
-                         _stored_controller_params(run_dir, key))
+                         *_stored_params(run_dir, key))
     run_dir.mkdir(parents=True, exist_ok=True)
     lock = _acquire_lock(run_dir)
     try:
@@ -240,30 +256,20 @@ def train(algo: str, hyperparams: str | Path, key: str, seed: int, run_dir: str 
             _cut_logs(run_dir, done_steps, 1 if run.vec_env else run.n_envs, k)
         summary = {"run_dir": str(run_dir), "algo": algo, "key": run.key, "seed": seed,
                    "hold_k": k, "n_timesteps": run.n_timesteps}
-        if done_steps >= run.n_timesteps and state.get("done"):
+        if state.get("done") and (done_steps >= run.n_timesteps or state.get("stopped")):
             return {**summary, "num_timesteps": done_steps, "done": True,
+                    "stopped": str(state.get("stopped", "budget")),
                     "env_steps": int(state["env_steps"]),
                     "wall_time_s": float(state["wall_time_s"])}
         venv = _training_env(run, run_dir, seed, ckpt)
         model = _model(algo, run, venv, seed, ckpt, done_steps)
         save_buffer = algo in OFF_POLICY and _buffer_bytes(model) <= MAX_BUFFER_BYTES
-        eval_env = make_agent_env(TuneSuiteEnv(run.spec.suite, run.spec.env_kwargs),
-                                  run.spec.agent_hz, run.spec.residual_fraction,
-                                  run.spec.controller, run.spec.controller_params)
-        episodes = eval_episodes(eval_env.unwrapped.suite, n_eval_episodes)  # type: ignore[attr-defined]
-
-        def evaluate(m: Any) -> list[dict[str, float]]:
-            vn = m.get_vec_normalize_env()
-
-            def predict(obs: np.ndarray) -> np.ndarray:
-                x = vn.normalize_obs(obs) if vn is not None else obs
-                return m.predict(x, deterministic=True)[0]
-            return run_episodes(predict, eval_env, episodes)
-
+        evaluate, close_eval = _evaluator(run, n_eval_episodes)
         ckpt_cb = Checkpointer(run_dir, checkpoint_freq, eval_freq if n_eval_episodes else 0,
                                evaluate if n_eval_episodes else None, save_buffer,
                                float(state.get("wall_time_s", 0.0)), k,
-                               int(state.get("env_steps", 0)))
+                               int(state.get("env_steps", 0)),
+                               plateau if n_eval_episodes and eval_freq else None)
         callbacks: list[Any] = [ckpt_cb]
         if progress:
             callbacks.append(ProgressBar(run.n_timesteps, model.num_timesteps))
@@ -271,15 +277,55 @@ def train(algo: str, hyperparams: str | Path, key: str, seed: int, run_dir: str 
         if remaining > 0:
             model.learn(total_timesteps=remaining, callback=callbacks, reset_num_timesteps=False,
                         progress_bar=False)
-        if n_eval_episodes and ckpt_cb.last_eval != model.num_timesteps:
+        if (n_eval_episodes and ckpt_cb.stopped is None
+                and ckpt_cb.last_eval != model.num_timesteps):
             ckpt_cb.eval_now()
         ckpt_cb.save(done=True)
         venv.close()
-        eval_env.close()
+        close_eval()
         return {**summary, "num_timesteps": int(model.num_timesteps), "done": True,
+                "stopped": ckpt_cb.stopped or "budget",
                 "env_steps": ckpt_cb.env_steps, "wall_time_s": ckpt_cb.wall_time()}
     finally:
         lock.close()
+
+
+def _evaluator(run: RunConfig, n: int) -> tuple[Any, Any]:
+    """``(evaluate(model) -> per-episode dicts, close())`` on ``n`` fixed tune episodes
+    (:func:`eval_episodes`), deterministic.
+
+    A run on the vector env evaluates on it too: one copy per episode, all at once
+    (:func:`~exo_gym.rl.callbacks.run_episodes_vec`, the network given every copy's
+    observation in one batch); a run on single envs, episode by episode on one env."""
+    from exo_gym.faults import load_suite
+
+    s = run.spec
+    suite = load_suite(s.suite)
+    episodes = eval_episodes(suite, max(n, 1))
+
+    def policy(m: Any) -> Any:
+        vn = m.get_vec_normalize_env()
+
+        def predict(obs: np.ndarray) -> np.ndarray:
+            x = vn.normalize_obs(obs) if vn is not None else obs
+            return m.predict(x, deterministic=True)[0]
+        return predict
+
+    if run.vec_env and n:
+        from exo_gym.rl.callbacks import run_episodes_vec
+        from exo_gym.rl.vec_env import make_sb3_vec_env
+
+        cards = [suite.scenarios[suite.scenario_names.index(name)] for name, _ in episodes]
+        venv = make_sb3_vec_env(DEFAULT_ENV_ID, len(episodes), seed=None, agent_hz=s.agent_hz,
+                                residual=s.residual_fraction, controller=s.controller,
+                                controller_params=s.controller_params,
+                                fault_features=s.fault_features, scenario=cards,
+                                **s.env_kwargs)
+        seeds = [seed for _, seed in episodes]
+        return (lambda m: run_episodes_vec(policy(m), venv, seeds)), venv.close
+    env = make_agent_env(TuneSuiteEnv(s.suite, s.env_kwargs), s.agent_hz, s.residual_fraction,
+                         s.controller, s.controller_params, s.fault_features)
+    return (lambda m: run_episodes(policy(m), env, episodes)), env.close
 
 
 def _record_run(run_dir: Path, run: Any, algo: str, seed: int, resume: bool,
@@ -333,14 +379,18 @@ def _model(algo: str, run: Any, venv: Any, seed: int, ckpt: Path | None,
     return model
 
 
-def _stored_controller_params(run_dir: Path, key: str) -> dict[str, Any] | None:
-    """The residual controller parameters recorded by an existing run (None if none)."""
+def _stored_params(run_dir: Path, key: str) -> tuple[dict[str, Any] | None,
+                                                     dict[str, Any] | None]:
+    """The residual controller's and the fault features' parameters recorded by an
+    existing run (None where there are none)."""
     path = run_dir / "config.yml"
     if checkpoint_dir(run_dir) is None or not path.is_file():
-        return None
+        return None, None
     entry = (yaml.safe_load(path.read_text(encoding="utf-8")) or {}).get(key) or {}
     params = (entry.get("residual") or {}).get("params")
-    return dict(params) if params is not None else None
+    features = (entry.get("fault_features") or {}).get("params")
+    return (dict(params) if params is not None else None,
+            dict(features) if features is not None else None)
 
 
 def _buffer_bytes(model: Any) -> int:
