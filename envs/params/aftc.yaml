@@ -1,12 +1,12 @@
 params:
   fdi_threshold:
-  - 0.8364
-  - 2.3568
-  - 0.9142
-  - 0.9085
-  - 2.3269
-  - 1.049
-  - 1.0236
+  - 1.5449
+  - 16.6936
+  - 26.0681
+  - 31.1677
+  - 15.6546
+  - 26.5851
+  - 28.3373
   fdi_threshold_noisy:
   - 30.276
   - 45.1824
@@ -15,19 +15,23 @@ params:
   - 37.0997
   - 46.7795
   - 63.896
-  p: 7
-  q: 5
-  k1: 0.33231018640488913
-  k2: 0.0052741660516391195
-  lam: 1.7345371943520986
-  xi1: 18.81423416555875
-  xi2: 2.582988222219156
-  xi3: 27.318271340098878
-  xi: 0.16295043921307528
-  delta: 5.3872555857028415
-  eps: 0.8523246110722583
-  accel_filter_hz: 37.58867764080653
-  observer_lipschitz: 224.25277096128377
+  p: 5
+  q: 3
+  k1: 1.0
+  k2: 0.02
+  lam: 2.0
+  xi1: 20.0
+  xi2: 20.0
+  xi3: 20.0
+  xi: 1.0
+  delta: 1.0
+  eps: 0.5
+  accel_filter_hz: 40.0
+  observer_lipschitz: 200.0
+  sigma: 0.0
+  integral_leak: 0.0
+  accel_source: observer
+  variant: tuned
 fdi_threshold_provenance:
   procedure: 'calibrate_thresholds: margin x max fault-free |residual| after warm-up'
   scenario: nominal
@@ -62,20 +66,20 @@ fdi_threshold_noisy_provenance:
   aftc_params: {}
 env:
   waist_profile:
-  - 0.06162449938416514
-  - -0.00060797038855704
-  - -0.054798871820186515
-  - -0.002941991068884166
-  - 0.026990656118260032
+  - 0.0485783342086121
+  - -0.012050956963165726
+  - -0.018455120605420178
+  - -0.0007204738966935268
+  - 0.023866027505043037
 tuning:
-  study: aftc-cmaes-s0
-  storage: sqlite:///runs/tuning/tuning.db
-  sampler: cmaes
+  study: aftc-tuned-harmony-s0
+  storage: sqlite:///runs/tuning-fair/tuning.db
+  sampler: harmony
   sampler_seed: 0
-  trials: 30
-  best_trial: 10
-  objective: 12.467226416125568
-  default_objective: 28.52162696737571
+  trials: 100
+  best_trial: 0
+  objective: 36.44111811056148
+  default_objective: 36.44111811056148
   objective_definition: exo_gym.tuning.objective (mean episode J_e)
   weights:
     w_zmp: 2.0
@@ -110,13 +114,13 @@ tuning:
     - 100000
   env_kwargs:
     duration: 5.0
+  env_id: ExoFault-v0
   grouping: shared
-  untuned_from_file:
-  - fdi_threshold
-  - fdi_threshold_noisy
+  untuned_from_file: []
   waist_bound_rad: 0.05
-  date: '2026-12-12T13:26:42Z'
-  code_version: 0.1.0+a2d6a094337f
-  command: exo-gym tune --policy aftc --suite tune --trials 30 --sampler cmaes --seed
-    0 --out runs/tuning --study-name aftc-cmaes-s0 --duration 5.0 --episodes-per-trial
-    9 --grouping shared --waist-bound 0.05 --workers 1 --executor local --write-params
+  date: '2026-12-22T13:48:33Z'
+  code_version: 0.1.0+a1e67738e43c
+  command: exo-gym tune-all --out runs/tuning-fair --trials 100 --seeds 0 --samplers
+    harmony --controllers ctc smc 'pftc[paper]' 'pftc[tuned]' 'aftc[paper]' 'aftc[tuned]'
+    --suite tune --episodes-per-trial 9 --duration 5.0 --floor-limit 0.05 --jobs 2
+    --params-dir envs/params --report results/tuning.md

@@ -1,22 +1,22 @@
 params:
-  omega_n: 48.40576305478071
-  zeta: 1.3607007084144054
+  omega_n: 48.60951832608253
+  zeta: 1.308591839580438
 env:
   waist_profile:
-  - 0.039966524356556385
-  - -0.0104266202502276
-  - 0.015759097564379067
-  - -0.037831971138713456
-  - 0.03409849317006958
+  - 0.03305326628531308
+  - 0.035175422478600185
+  - 0.016702817990371092
+  - -0.018550796650217187
+  - 0.033835309611624675
 tuning:
   study: ctc-harmony-s0
-  storage: sqlite:///runs/tuning/tuning.db
+  storage: sqlite:///runs/tuning-fair/tuning.db
   sampler: harmony
   sampler_seed: 0
-  trials: 30
-  best_trial: 7
-  objective: 22.41956820814266
-  default_objective: 25.681428052859562
+  trials: 100
+  best_trial: 91
+  objective: 22.566898046971833
+  default_objective: 56.1904179807261
   objective_definition: exo_gym.tuning.objective (mean episode J_e)
   weights:
     w_zmp: 2.0
@@ -51,11 +51,13 @@ tuning:
     - 100000
   env_kwargs:
     duration: 5.0
+  env_id: ExoFault-v0
   grouping: shared
   untuned_from_file: []
   waist_bound_rad: 0.05
-  date: '2026-12-12T13:26:36Z'
-  code_version: 0.1.0+b6e17485e1d9
-  command: exo-gym tune --policy ctc --suite tune --trials 30 --sampler harmony --seed
-    0 --out runs/tuning --study-name ctc-harmony-s0 --duration 5.0 --episodes-per-trial
-    9 --grouping shared --waist-bound 0.05 --workers 1 --executor local --write-params
+  date: '2026-12-22T13:48:28Z'
+  code_version: 0.1.0+a1e67738e43c
+  command: exo-gym tune-all --out runs/tuning-fair --trials 100 --seeds 0 --samplers
+    harmony --controllers ctc smc 'pftc[paper]' 'pftc[tuned]' 'aftc[paper]' 'aftc[tuned]'
+    --suite tune --episodes-per-trial 9 --duration 5.0 --floor-limit 0.05 --jobs 2
+    --params-dir envs/params --report results/tuning.md

@@ -1,32 +1,36 @@
 params:
-  p: 11
-  q: 9
-  k1: 0.044462829863203567
-  k2: 0.010183118085422537
-  lam: 1.5377551049952944
-  xi1: 15.668951696904356
-  xi2: 37.02943128901655
-  xi3: 51.04831742880197
-  xi: 0.12200198541143469
-  delta: 5.3271891643856
-  eps: 0.9033269316651024
-  accel_filter_hz: 61.21463666432562
+  p: 7
+  q: 5
+  k1: 0.04251583707060925
+  k2: 0.28002930448519414
+  lam: 1.7225250593596309
+  xi1: 35.744368244304994
+  xi2: 48.819441006518865
+  xi3: 28.802881358220606
+  xi: 1.3403821655248511
+  delta: 0.09425903768827791
+  eps: 0.09800588650394053
+  accel_filter_hz: 30.649705627007826
+  sigma: 5.312421217216889
+  integral_leak: 15.179999802607062
+  accel_source: model
+  variant: tuned
 env:
   waist_profile:
-  - 0.043592646083634
-  - -0.0033620776459819188
-  - -0.034554609698659075
-  - -0.0006235849137997323
-  - 0.011040130577424378
+  - 0.01876263705997248
+  - -0.010285097594015708
+  - 0.015141484352294086
+  - 0.013552408520274003
+  - 0.03423481095901561
 tuning:
-  study: pftc-cmaes-s0
-  storage: sqlite:///runs/tuning/tuning.db
-  sampler: cmaes
+  study: pftc-tuned-harmony-s0
+  storage: sqlite:///runs/tuning-fair/tuning.db
+  sampler: harmony
   sampler_seed: 0
-  trials: 30
-  best_trial: 27
-  objective: 21.41069595024466
-  default_objective: 35.5652778431872
+  trials: 100
+  best_trial: 85
+  objective: 33.967494945632865
+  default_objective: 64.6358526950282
   objective_definition: exo_gym.tuning.objective (mean episode J_e)
   weights:
     w_zmp: 2.0
@@ -61,11 +65,13 @@ tuning:
     - 100000
   env_kwargs:
     duration: 5.0
+  env_id: ExoFault-v0
   grouping: shared
   untuned_from_file: []
   waist_bound_rad: 0.05
-  date: '2026-12-12T13:26:40Z'
-  code_version: 0.1.0+3e5fb6ec9074
-  command: exo-gym tune --policy pftc --suite tune --trials 30 --sampler cmaes --seed
-    0 --out runs/tuning --study-name pftc-cmaes-s0 --duration 5.0 --episodes-per-trial
-    9 --grouping shared --waist-bound 0.05 --workers 1 --executor local --write-params
+  date: '2026-12-22T13:48:29Z'
+  code_version: 0.1.0+a1e67738e43c
+  command: exo-gym tune-all --out runs/tuning-fair --trials 100 --seeds 0 --samplers
+    harmony --controllers ctc smc 'pftc[paper]' 'pftc[tuned]' 'aftc[paper]' 'aftc[tuned]'
+    --suite tune --episodes-per-trial 9 --duration 5.0 --floor-limit 0.05 --jobs 2
+    --params-dir envs/params --report results/tuning.md

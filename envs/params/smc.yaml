@@ -1,22 +1,22 @@
 params:
-  lam: 36.126709522708026
-  k: 13.714903868981951
+  lam: 13.79424789191463
+  k: 24.275562232136824
 env:
   waist_profile:
-  - 0.05671264848978538
-  - -0.008093955632773826
-  - -0.007380926865414934
-  - -0.025255757407229747
-  - 0.03586846908779068
+  - 0.04648702830560237
+  - 0.004807103797002454
+  - -0.006463390404702464
+  - -0.020689711883021072
+  - 0.045917238132321105
 tuning:
-  study: smc-cmaes-s0
-  storage: sqlite:///runs/tuning/tuning.db
-  sampler: cmaes
+  study: smc-harmony-s0
+  storage: sqlite:///runs/tuning-fair/tuning.db
+  sampler: harmony
   sampler_seed: 0
-  trials: 30
-  best_trial: 19
-  objective: 13.404944228038131
-  default_objective: 14.125434277318302
+  trials: 100
+  best_trial: 70
+  objective: 13.852510223205664
+  default_objective: 19.755511322940094
   objective_definition: exo_gym.tuning.objective (mean episode J_e)
   weights:
     w_zmp: 2.0
@@ -51,11 +51,13 @@ tuning:
     - 100000
   env_kwargs:
     duration: 5.0
+  env_id: ExoFault-v0
   grouping: shared
   untuned_from_file: []
   waist_bound_rad: 0.05
-  date: '2026-12-12T13:26:38Z'
-  code_version: 0.1.0+fe1b0209ea67
-  command: exo-gym tune --policy smc --suite tune --trials 30 --sampler cmaes --seed
-    0 --out runs/tuning --study-name smc-cmaes-s0 --duration 5.0 --episodes-per-trial
-    9 --grouping shared --waist-bound 0.05 --workers 1 --executor local --write-params
+  date: '2026-12-22T13:48:28Z'
+  code_version: 0.1.0+a1e67738e43c
+  command: exo-gym tune-all --out runs/tuning-fair --trials 100 --seeds 0 --samplers
+    harmony --controllers ctc smc 'pftc[paper]' 'pftc[tuned]' 'aftc[paper]' 'aftc[tuned]'
+    --suite tune --episodes-per-trial 9 --duration 5.0 --floor-limit 0.05 --jobs 2
+    --params-dir envs/params --report results/tuning.md
