@@ -894,3 +894,30 @@ def test_xi_floor_fraction_is_the_running_share_of_floored_joint_steps(name: str
     pol.reset()
     assert pol.diagnostics()["xi_floor_active_frac"] == 0.0
     env.close()
+
+
+def test_a_landing_and_a_toe_off_both_count_as_switches() -> None:
+    """The stance flag changing and the double-support flag rising each restart the count
+    of steps since a switch; the flag falling (toe-off with the stance unchanged in the
+    observation) or staying up does not."""
+    from exo_gym.controllers import kernels
+
+    n_obs, stance_i, double_i = 39, 37, 38
+    starts = np.array([0, 7, 14, 21, 28], dtype=np.int64)
+    parts = np.zeros((5, 1, 7))
+    right = np.zeros(1, dtype=bool)
+    prev, prev_double = np.full(1, -1, np.int8), np.full(1, -1, np.int8)
+    switch_step, steps, since = np.full(1, -1, np.int64), np.zeros(1, np.int64), np.zeros(
+        1, np.int64)
+    # (stance flag, double-support flag) per step, and the steps since a switch expected.
+    flags = [(0, 1), (0, 1), (1, 0), (1, 0), (1, 1), (1, 1), (1, 0), (0, 0), (0, 0)]
+    want = [kernels.NEVER, kernels.NEVER, 0, 1, 0, 1, 2, 0, 1]
+    got = []
+    for st, ds in flags:
+        obs = np.zeros((1, n_obs))
+        obs[0, stance_i], obs[0, double_i] = st, ds
+        kernels.observe(obs, starts, stance_i, double_i, parts, right, prev, prev_double,
+                        switch_step, steps, since)
+        got.append(int(since[0]))
+        steps += 1
+    assert got == want

@@ -150,6 +150,9 @@ class Controller:
         self._slices = {k: structure[k] for k in OBS_KEYS}
         sl = structure["stance"]
         self._stance_index = int(sl.start if isinstance(sl, slice) else sl)
+        ds = structure.get("double_support")
+        self._double_index = -1 if ds is None else int(ds.start if isinstance(ds, slice)
+                                                       else ds)
         parts = [range(999)[structure[k]] for k in OBS_KEYS[:-1]]
         if any(len(r) != N_JOINTS or r.step != 1 for r in parts):
             raise ValueError(f"observation_structure must give 7 contiguous values for each "
@@ -160,6 +163,7 @@ class Controller:
         self._action = np.zeros((n, N_JOINTS))
         self._steps = np.zeros(n, dtype=np.int64)
         self._stance_prev = np.full(n, -1, dtype=np.int8)
+        self._double_prev = np.full(n, -1, dtype=np.int8)
         self._switch_step = np.full(n, -1, dtype=np.int64)
         self._since = np.full(n, kernels.NEVER, dtype=np.int64)
         self._low = kernels.NEVER           # the smallest of _since this step
@@ -250,14 +254,17 @@ class Controller:
 
     @property
     def steps_since_switch(self) -> int | None:
-        """Control periods since the stance flag last changed (0 on the step it changes;
-        None if it has not changed since reset).
+        """Control periods since the stance flag last changed or the double-support flag
+        last rose (0 on the step it changes; None if neither has since reset).
 
         At a stance switch the env changes the model (the other foot becomes the root)
         and passes the joint velocities through the heel-strike impact map. The flag
         changes on the first observation after the switch; that observation's velocity
         (a backward difference of encoder angles) is still the pre-impact one, the next
-        one (``steps_since_switch == 1``) is the first after the jump.
+        one (``steps_since_switch == 1``) is the first after the jump. With the
+        event-driven stance (``heel_strike="event"``) the impact is at the landing, where
+        the double-support flag rises and the model becomes the closed chain's, and the
+        toe-off re-roots the model at the other foot: both count as switches.
         """
         since = int(self._steps_since()[0])
         return None if since < 0 else since
@@ -275,8 +282,8 @@ class Controller:
         (the controller's own array, overwritten by the next step)."""
         meas = self._meas
         self._low, self._first = kernels.observe(
-            obs, self._starts, self._stance_index, meas.parts, meas.right, self._stance_prev,
-            self._switch_step, self._steps, self._since)
+            obs, self._starts, self._stance_index, self._double_index, meas.parts, meas.right,
+            self._stance_prev, self._double_prev, self._switch_step, self._steps, self._since)
         tau = self._control(meas)
         kernels.clip(tau, self.torque_limits, self._action)
         self._after_clip(meas, tau, self._action)
@@ -289,6 +296,7 @@ class Controller:
         self._action[sel] = 0.0
         self._steps[sel] = 0
         self._stance_prev[sel] = -1
+        self._double_prev[sel] = -1
         self._switch_step[sel] = -1
         self._since[sel] = kernels.NEVER
         for key, value in self._initial_state().items():

@@ -60,16 +60,20 @@ def maximum(a: float, b: float) -> float:
 
 
 @njit(cache=True)
-def observe(obs: np.ndarray, starts: np.ndarray, stance_index: int, parts: np.ndarray,
-            right: np.ndarray, prev: np.ndarray, switch_step: np.ndarray,
-            step_count: np.ndarray, since: np.ndarray) -> tuple[int, bool]:
+def observe(obs: np.ndarray, starts: np.ndarray, stance_index: int, double_index: int,
+            parts: np.ndarray, right: np.ndarray, prev: np.ndarray, prev_double: np.ndarray,
+            switch_step: np.ndarray, step_count: np.ndarray, since: np.ndarray
+            ) -> tuple[int, bool]:
     """Split the (n, n_obs) observations and record stance switches, in place.
 
     ``parts[k, i]`` = ``obs[i, starts[k]:starts[k] + 7]``; ``right`` = stance flag > 0.5.
-    ``prev`` (n, int8) is the last stance flag (-1 after reset), ``switch_step`` (n,) the
-    step of the last switch (-1: none since reset); ``since`` (n,) the steps since it
-    (:data:`NEVER` where there was none). Returns the smallest ``since`` and whether a
-    copy takes its first step (``step_count == 0``).
+    ``prev`` (n, int8) is the last stance flag (-1 after reset), ``prev_double`` (n, int8)
+    the last double-support flag (``obs[:, double_index]``; -1 after reset, unused when
+    ``double_index < 0``), ``switch_step`` (n,) the step of the last switch (-1: none
+    since reset); ``since`` (n,) the steps since it (:data:`NEVER` where there was none).
+    A switch is a change of the stance flag, or the double-support flag rising (a
+    landing: the impact and the closed chain's model). Returns the smallest ``since``
+    and whether a copy takes its first step (``step_count == 0``).
     """
     low, first = NEVER, False
     for i in range(obs.shape[0]):
@@ -81,6 +85,11 @@ def observe(obs: np.ndarray, starts: np.ndarray, stance_index: int, parts: np.nd
         if prev[i] >= 0 and cur != prev[i]:
             switch_step[i] = step_count[i]
         prev[i] = cur
+        if double_index >= 0:
+            down = 1 if obs[i, double_index] > 0.5 else 0
+            if prev_double[i] == 0 and down == 1:
+                switch_step[i] = step_count[i]
+            prev_double[i] = down
         since[i] = step_count[i] - switch_step[i] if switch_step[i] >= 0 else NEVER
         low = min(low, since[i])
         first = first or step_count[i] == 0
