@@ -304,7 +304,7 @@ def test_pftc_torque_continuous_through_zero_velocity_error() -> None:
 @pytest.mark.parametrize("name", ["pftc", "aftc"])
 def test_adaptive_gain_never_decreases_under_the_paper_law(name: str) -> None:
     env = FakeEnv(duration=1.0, plant_scale=1.2, torque_noise=0.1)
-    r = rollout(env, C.make(name, env))
+    r = rollout(env, C.make(name, env, params_path=False))
     a_hat = np.array([d["A_hat"] for d in r["diag"]])
     assert np.all(np.diff(a_hat, axis=0) >= 0.0)
     assert a_hat[-1].sum() > 0.0
@@ -312,17 +312,19 @@ def test_adaptive_gain_never_decreases_under_the_paper_law(name: str) -> None:
 
 def test_sigma_modification_and_dead_zone_bound_the_adaptive_gain() -> None:
     env = FakeEnv(duration=1.0, plant_scale=1.2, torque_noise=0.1)
-    paper = rollout(env, C.make("pftc", env))["diag"][-1]["A_hat"]
-    leaky = rollout(env, C.make("pftc", env, sigma=5.0))["diag"][-1]["A_hat"]
-    dead = rollout(env, C.make("pftc", env, dead_zone=1e3))["diag"][-1]["A_hat"]
+    paper = rollout(env, C.make("pftc", env, params_path=False))["diag"][-1]["A_hat"]
+    leaky = rollout(env, C.make("pftc", env, sigma=5.0, params_path=False)
+                    )["diag"][-1]["A_hat"]
+    dead = rollout(env, C.make("pftc", env, dead_zone=1e3, params_path=False)
+                   )["diag"][-1]["A_hat"]
     assert np.all(leaky < paper)
     np.testing.assert_array_equal(dead, np.zeros(N_JOINTS))   # |v3| never reaches 1e3
 
 
 def test_anti_windup_freezes_integrators_when_saturated() -> None:
     env = FakeEnv(duration=0.5, limits=5.0)      # far too weak to hold the gravity torque
-    free = C.make("pftc", env, anti_windup=False)
-    held = C.make("pftc", env)
+    free = C.make("pftc", env, anti_windup=False, params_path=False)
+    held = C.make("pftc", env, params_path=False)
     rollout(env, free)
     rollout(env, held)
     assert np.abs(held.s1).max() < np.abs(free.s1).max()
@@ -343,7 +345,7 @@ def test_ctc_error_follows_the_designed_linear_dynamics() -> None:
 @pytest.mark.parametrize("name", ["ctc", "smc", "pftc", "aftc"])
 def test_tracking_error_converges_from_an_initial_offset(name: str) -> None:
     env = FakeEnv(duration=1.5, plant_scale=1.1)
-    r = rollout(env, C.make(name, env))
+    r = rollout(env, C.make(name, env, params_path=False))
     late = r["t"] > 1.0
     assert np.abs(r["e"][late]).max() < 0.05 * 0.05 * 2   # within 10 % of the 50 mrad offset
 
@@ -394,16 +396,16 @@ def test_oracle_cancels_a_constant_bias_exactly_after_one_step(oracle_name: str,
         return out
 
     faulty = FakeEnv(duration=0.5, fault=bias_fault("knee_r", bias, onset - dt / 2))
-    oracle = rollout(faulty, C.make(oracle_name, faulty))
-    pulsed = rollout(FakeEnv(duration=0.5, fault=pulse), C.make(law, faulty))
-    law_faulty = rollout(faulty, C.make(law, faulty))
+    oracle = rollout(faulty, C.make(oracle_name, faulty, params_path=False))
+    pulsed = rollout(FakeEnv(duration=0.5, fault=pulse), C.make(law, faulty, params_path=False))
+    law_faulty = rollout(faulty, C.make(law, faulty, params_path=False))
     np.testing.assert_allclose(oracle["e"], pulsed["e"], rtol=0.0, atol=1e-10)
     assert np.abs(law_faulty["e"] - pulsed["e"]).max() > 1e-4  # the bias does act on the law
     np.testing.assert_allclose(oracle["diag"][-1]["fault_cancelled"][knee], bias)
     # The oracle is its law plus the cancellation: the law's parameters, from its file.
     assert C.param_file_name(oracle_name) == law
-    law_params = C.make(law, faulty).params
-    oracle_params = C.make(oracle_name, faulty).params
+    law_params = C.make(law, faulty, params_path=False).params
+    oracle_params = C.make(oracle_name, faulty, params_path=False).params
     for f in dataclasses.fields(law_params):
         assert getattr(oracle_params, f.name) == getattr(law_params, f.name), f.name
 
@@ -430,18 +432,21 @@ def test_effectiveness_oracle_inverts_a_loss_of_effectiveness_exactly(oracle_nam
                       fault_type="loss_of_effectiveness")
     one_period = FakeEnv(duration=0.5, q0_offset=0.0, hide_fault=True,
                          fault=loe_fault("knee_r", gain, onset - dt / 2, onset + dt / 2))
-    model = rollout(lasting, C.make(oracle_name, lasting, oracle_model="effectiveness"))
+    model = rollout(lasting, C.make(oracle_name, lasting, oracle_model="effectiveness",
+                                    params_path=False))
     assert np.abs(model["tau"]).max() < 149.0  # no saturation: the inversion is exact
-    reference = rollout(one_period, C.make(oracle_name, one_period, oracle_model="effectiveness"))
+    reference = rollout(one_period, C.make(oracle_name, one_period,
+                                           oracle_model="effectiveness", params_path=False))
     np.testing.assert_allclose(model["e"], reference["e"], rtol=0.0, atol=1e-9)
-    torque_form = rollout(lasting, C.make(oracle_name, lasting))
+    torque_form = rollout(lasting, C.make(oracle_name, lasting, params_path=False))
     assert np.abs(torque_form["e"] - reference["e"]).max() > 1e3 * np.abs(
         model["e"] - reference["e"]).max()
     # Other fault types are cancelled as torques: with a bias both forms are the same.
     biased = FakeEnv(duration=0.3, fault=bias_fault("knee_r", 20.0, 0.1), fault_type="bias")
     np.testing.assert_array_equal(
-        rollout(biased, C.make(oracle_name, biased, oracle_model="effectiveness"))["tau"],
-        rollout(biased, C.make(oracle_name, biased))["tau"])
+        rollout(biased, C.make(oracle_name, biased, oracle_model="effectiveness",
+                               params_path=False))["tau"],
+        rollout(biased, C.make(oracle_name, biased, params_path=False))["tau"])
 
 
 @pytest.mark.parametrize(("oracle_name", "params"), [
@@ -454,11 +459,11 @@ def test_before_any_fault_an_oracle_is_its_law_under_torque_noise(oracle_name: s
     # The AFTC's law is the one without its cancellation (the oracle's replaces it).
     onset = 0.3
     env = FakeEnv(duration=onset, torque_noise=0.2, limits=25.0, saturate=True)
-    oracle = rollout(env, C.make(oracle_name, env, **params))
+    oracle = rollout(env, C.make(oracle_name, env, **params, params_path=False))
     assert env.n_clipped > 0  # the noisy torque did saturate
     env.duration = 0.5
     env.fault = bias_fault("knee_r", 20.0, onset)
-    oracle = rollout(env, C.make(oracle_name, env, **params))
+    oracle = rollout(env, C.make(oracle_name, env, **params, params_path=False))
     law_params = {k: v for k, v in params.items() if k != "oracle_model"}
     if oracle_name == "aftc_oracle":
         law_params["compensate"] = False
@@ -470,7 +475,7 @@ def test_before_any_fault_an_oracle_is_its_law_under_torque_noise(oracle_name: s
 
 def test_oracles_reject_an_info_without_the_fault_ground_truth() -> None:
     env = FakeEnv()
-    oracle = C.make("pftc_oracle", env)
+    oracle = C.make("pftc_oracle", env, params_path=False)
     good = {"torque_added": np.zeros(N_JOINTS), "torque_noise": np.zeros(N_JOINTS),
             "active_actuator": np.zeros(N_JOINTS, dtype=bool)}
     oracle.observe_info({"fault": good})
@@ -487,7 +492,8 @@ def test_pftc_oracle_is_the_pftc_law_minus_the_previous_fault_torque() -> None:
     torque of the previous step's ``info`` (away from the torque limits, where the
     anti-windup of the two would differ)."""
     env = FakeEnv(duration=0.05, q0_offset=0.0)
-    oracle, law = C.make("pftc_oracle", env), C.make("pftc", env)
+    oracle = C.make("pftc_oracle", env, params_path=False)
+    law = C.make("pftc", env, params_path=False)
     rng = np.random.default_rng(3)
     obs, _ = env.reset(0)
     previous = np.zeros(N_JOINTS)
