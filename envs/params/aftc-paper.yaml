@@ -1,35 +1,35 @@
 params:
-  p: 9
-  q: 7
-  k1: 1.6985499913415267
-  k2: 0.43440733267077286
-  lam: 1.8294007247275403
-  xi1: 51.7349289657513
-  xi2: 36.64851548428877
-  xi3: 1.8944121676813812
-  xi: 28.31215021635994
-  delta: 0.31108225595041294
-  eps: 0.00027694974574364085
-  accel_source: model
-  accel_filter_hz: 60.97843496387989
-  observer_lipschitz: 736.8139072080004
+  p: 11
+  q: 9
+  k1: 0.014790205194368331
+  k2: 0.007658498784468549
+  lam: 1.3658617974893985
+  xi1: 45.42909330601719
+  xi2: 39.59809340047993
+  xi3: 3.837950333698159
+  xi: 0.4580617922972722
+  delta: 62.417875141801964
+  eps: 0.0003216549090184683
+  accel_source: observer
+  accel_filter_hz: 5.212168901258601
+  observer_lipschitz: 948.1990431259591
   variant: paper
 env:
   waist_profile:
-  - 0.0481692486821282
-  - 0.01276331694614798
-  - 0.0029446406004594444
-  - -0.040361094012791296
-  - 0.01385581678945719
+  - 0.04648702830560237
+  - -0.01055554951628617
+  - -0.0043749070803561375
+  - -0.00412615636931883
+  - 0.015343962012091534
 tuning:
   study: aftc-paper-harmony-s0
   storage: sqlite:///runs/tuning-fair/tuning.db
   sampler: harmony
   sampler_seed: 0
   trials: 100
-  best_trial: 12
-  objective: 111.793950562498
-  default_objective: 134.9252569293055
+  best_trial: 70
+  objective: 108.77183292898215
+  default_objective: 134.99440601503758
   objective_definition: exo_gym.tuning.objective (mean episode J_e)
   weights:
     w_zmp: 2.0
@@ -68,8 +68,8 @@ tuning:
   grouping: shared
   untuned_from_file: []
   waist_bound_rad: 0.05
-  date: '2026-12-22T13:48:29Z'
-  code_version: 0.1.0+a1e67738e43c
+  date: '2026-12-22T14:17:30Z'
+  code_version: 0.1.0+6c9241948fe4
   command: exo-gym tune-all --out runs/tuning-fair --trials 100 --seeds 0 --samplers
     harmony --controllers ctc smc 'pftc[paper]' 'pftc[tuned]' 'aftc[paper]' 'aftc[tuned]'
     --suite tune --episodes-per-trial 9 --duration 5.0 --floor-limit 0.05 --jobs 2

@@ -1,36 +1,36 @@
 params:
   fdi_threshold:
-  - 1.5449
-  - 16.6936
-  - 26.0681
-  - 31.1677
-  - 15.6546
-  - 26.5851
-  - 28.3373
+  - 0.8817
+  - 7.2217
+  - 4.3055
+  - 9.7634
+  - 3.7871
+  - 4.1942
+  - 9.4979
   fdi_threshold_noisy:
-  - 30.276
-  - 45.1824
-  - 44.0786
-  - 51.9758
-  - 37.0997
-  - 46.7795
-  - 63.896
-  p: 5
-  q: 3
-  k1: 1.0
-  k2: 0.02
-  lam: 2.0
-  xi1: 20.0
-  xi2: 20.0
-  xi3: 20.0
-  xi: 1.0
-  delta: 1.0
-  eps: 0.5
-  accel_filter_hz: 40.0
-  observer_lipschitz: 200.0
-  sigma: 0.0
-  integral_leak: 0.0
-  accel_source: observer
+  - 19.5976
+  - 48.0731
+  - 40.2444
+  - 41.4875
+  - 33.747
+  - 40.0121
+  - 44.9099
+  p: 11
+  q: 9
+  k1: 8.356295286898852
+  k2: 0.04179434256742305
+  lam: 1.6117024376136908
+  xi1: 73.28458200667794
+  xi2: 2.356127772852756
+  xi3: 39.555067914374874
+  xi: 0.012476670574555093
+  delta: 0.19273658704470945
+  eps: 0.47004088385895404
+  accel_filter_hz: 11.041660613143303
+  observer_lipschitz: 142.07155302506808
+  sigma: 3.0630315496805958
+  integral_leak: 12.85493020423253
+  accel_source: model
   variant: tuned
 fdi_threshold_provenance:
   procedure: 'calibrate_thresholds: margin x max fault-free |residual| after warm-up'
@@ -66,20 +66,20 @@ fdi_threshold_noisy_provenance:
   aftc_params: {}
 env:
   waist_profile:
-  - 0.0485783342086121
-  - -0.012050956963165726
-  - -0.018455120605420178
-  - -0.0007204738966935268
-  - 0.023866027505043037
+  - 0.0798280397995361
+  - 0.004455024213808004
+  - -0.005914999457585586
+  - 0.013288450876065117
+  - 0.003472885145861592
 tuning:
   study: aftc-tuned-harmony-s0
   storage: sqlite:///runs/tuning-fair/tuning.db
   sampler: harmony
   sampler_seed: 0
   trials: 100
-  best_trial: 0
-  objective: 36.44111811056148
-  default_objective: 36.44111811056148
+  best_trial: 81
+  objective: 38.4235089662861
+  default_objective: 38.66075931130435
   objective_definition: exo_gym.tuning.objective (mean episode J_e)
   weights:
     w_zmp: 2.0
@@ -118,8 +118,8 @@ tuning:
   grouping: shared
   untuned_from_file: []
   waist_bound_rad: 0.05
-  date: '2026-12-22T13:48:33Z'
-  code_version: 0.1.0+a1e67738e43c
+  date: '2026-12-22T14:17:34Z'
+  code_version: 0.1.0+6c9241948fe4
   command: exo-gym tune-all --out runs/tuning-fair --trials 100 --seeds 0 --samplers
     harmony --controllers ctc smc 'pftc[paper]' 'pftc[tuned]' 'aftc[paper]' 'aftc[tuned]'
     --suite tune --episodes-per-trial 9 --duration 5.0 --floor-limit 0.05 --jobs 2

@@ -1,34 +1,34 @@
 params:
   p: 9
   q: 7
-  k1: 3.2169558889554897
-  k2: 0.35517500337412267
-  lam: 2.288458721924016
-  xi1: 44.84694903207688
-  xi2: 57.362375500373496
-  xi3: 79.09457179631009
-  xi: 3.0987901022600424
-  delta: 0.03112095660721523
-  eps: 0.0008915960511538713
+  k1: 0.016044544995529493
+  k2: 0.421663804021642
+  lam: 2.242930711256594
+  xi1: 75.33236398926364
+  xi2: 50.09270057158178
+  xi3: 5.7575470558824975
+  xi: 0.4506247589974236
+  delta: 0.8476333502759542
+  eps: 0.0008750933023943898
   accel_source: model
-  accel_filter_hz: 8.117481514413818
+  accel_filter_hz: 18.589490866802965
   variant: paper
 env:
   waist_profile:
-  - 0.06057641669587543
-  - -0.00796804081685712
-  - 0.002953632499339158
-  - 0.008671454670354815
-  - 0.04091874870824753
+  - 0.00825764607285892
+  - -0.008133774871771441
+  - 0.0013354431848179409
+  - -0.0018716527911034006
+  - 0.05338598246594656
 tuning:
   study: pftc-paper-harmony-s0
   storage: sqlite:///runs/tuning-fair/tuning.db
   sampler: harmony
   sampler_seed: 0
   trials: 100
-  best_trial: 96
-  objective: 104.43884951719097
-  default_objective: 134.9610167636336
+  best_trial: 97
+  objective: 85.92246399533036
+  default_objective: 134.9604495289707
   objective_definition: exo_gym.tuning.objective (mean episode J_e)
   weights:
     w_zmp: 2.0
@@ -67,8 +67,8 @@ tuning:
   grouping: shared
   untuned_from_file: []
   waist_bound_rad: 0.05
-  date: '2026-12-22T13:48:28Z'
-  code_version: 0.1.0+a1e67738e43c
+  date: '2026-12-22T14:17:30Z'
+  code_version: 0.1.0+6c9241948fe4
   command: exo-gym tune-all --out runs/tuning-fair --trials 100 --seeds 0 --samplers
     harmony --controllers ctc smc 'pftc[paper]' 'pftc[tuned]' 'aftc[paper]' 'aftc[tuned]'
     --suite tune --episodes-per-trial 9 --duration 5.0 --floor-limit 0.05 --jobs 2

@@ -1,36 +1,36 @@
 params:
-  p: 7
-  q: 5
-  k1: 0.04251583707060925
-  k2: 0.28002930448519414
-  lam: 1.7225250593596309
-  xi1: 35.744368244304994
-  xi2: 48.819441006518865
-  xi3: 28.802881358220606
-  xi: 1.3403821655248511
-  delta: 0.09425903768827791
-  eps: 0.09800588650394053
-  accel_filter_hz: 30.649705627007826
-  sigma: 5.312421217216889
-  integral_leak: 15.179999802607062
+  p: 11
+  q: 9
+  k1: 0.8173862794455345
+  k2: 0.04209353914191015
+  lam: 1.792119045826109
+  xi1: 77.64312373039982
+  xi2: 17.9033040329732
+  xi3: 20.0
+  xi: 0.4046971571409483
+  delta: 1.0
+  eps: 0.15245613784879383
+  accel_filter_hz: 94.57162607825516
+  sigma: 7.995171795831865
+  integral_leak: 7.681594966720942
   accel_source: model
   variant: tuned
 env:
   waist_profile:
-  - 0.01876263705997248
-  - -0.010285097594015708
-  - 0.015141484352294086
-  - 0.013552408520274003
-  - 0.03423481095901561
+  - 0.017870810325808804
+  - -0.010733788062101172
+  - 0.031249771844770527
+  - 0.011307844032531201
+  - 0.03617790868550892
 tuning:
   study: pftc-tuned-harmony-s0
   storage: sqlite:///runs/tuning-fair/tuning.db
   sampler: harmony
   sampler_seed: 0
   trials: 100
-  best_trial: 85
-  objective: 33.967494945632865
-  default_objective: 64.6358526950282
+  best_trial: 49
+  objective: 36.85624039687018
+  default_objective: 72.71924202680471
   objective_definition: exo_gym.tuning.objective (mean episode J_e)
   weights:
     w_zmp: 2.0
@@ -69,8 +69,8 @@ tuning:
   grouping: shared
   untuned_from_file: []
   waist_bound_rad: 0.05
-  date: '2026-12-22T13:48:29Z'
-  code_version: 0.1.0+a1e67738e43c
+  date: '2026-12-22T14:17:30Z'
+  code_version: 0.1.0+6c9241948fe4
   command: exo-gym tune-all --out runs/tuning-fair --trials 100 --seeds 0 --samplers
     harmony --controllers ctc smc 'pftc[paper]' 'pftc[tuned]' 'aftc[paper]' 'aftc[tuned]'
     --suite tune --episodes-per-trial 9 --duration 5.0 --floor-limit 0.05 --jobs 2

@@ -55,8 +55,8 @@ tuning:
   grouping: shared
   untuned_from_file: []
   waist_bound_rad: 0.05
-  date: '2026-12-22T13:48:28Z'
-  code_version: 0.1.0+a1e67738e43c
+  date: '2026-12-22T14:17:30Z'
+  code_version: 0.1.0+6c9241948fe4
   command: exo-gym tune-all --out runs/tuning-fair --trials 100 --seeds 0 --samplers
     harmony --controllers ctc smc 'pftc[paper]' 'pftc[tuned]' 'aftc[paper]' 'aftc[tuned]'
     --suite tune --episodes-per-trial 9 --duration 5.0 --floor-limit 0.05 --jobs 2
