@@ -274,15 +274,20 @@ def test_fair_plan_on_a_tiny_budget(tmp_path: Path, monkeypatch: pytest.MonkeyPa
     import exo_gym.controllers.fdi as fdi
 
     calls: list[tuple[str, tuple[int, ...], object]] = []
-    monkeypatch.setattr(fdi, "calibrate_scenario", lambda card, seeds, **kw: calls.append(
-        (card, tuple(seeds), kw["params_path"])))
+    warmups: list[float] = []
+    monkeypatch.setattr(fdi, "calibrate_scenario", lambda card, seeds, **kw: (calls.append(
+        (card, tuple(seeds), kw["params_path"])), warmups.append(kw["warmup_s"])))
     written, notes = finalize(plan, tmp_path / "params", "exo-gym tune-all ...",
                               progress=False)
     assert written["aftc[paper]"].name == "aftc-paper.yaml"
     assert written["ctc"].name == "ctc.yaml" and not notes
     values, prov = C.params.read_param_file(written["aftc[paper]"])
     assert values["variant"] == "paper" and "tuning" in prov
-    # Every tuned AFTC set, and only those, is recalibrated on its own file.
+    # Every tuned AFTC set, and only those, is recalibrated on its own file, from the time
+    # its detector starts detecting (the residual before it is never tested).
+    from exo_gym.controllers.aftc import AFTCParams
+
+    assert warmups == [AFTCParams().fdi_warmup_s] * 2
     assert calls == [("nominal", tuple(range(10, 18)), written["aftc[paper]"]),
                      ("noise_only", tuple(range(10, 18)), written["aftc[paper]"])]
     # Controllers of different dimensions have different start-up lengths: the

@@ -1,20 +1,20 @@
 params:
   fdi_threshold:
-  - 0.8817
-  - 7.2217
-  - 4.3055
-  - 9.7634
-  - 3.7871
-  - 4.1942
-  - 9.4979
+  - 0.9724
+  - 3.6983
+  - 7.7238
+  - 10.4144
+  - 3.5245
+  - 12.2676
+  - 38.6857
   fdi_threshold_noisy:
   - 19.5976
   - 48.0731
-  - 40.2444
-  - 41.4875
+  - 47.6405
+  - 44.5602
   - 33.747
   - 40.0121
-  - 44.9099
+  - 50.519
   p: 11
   q: 9
   k1: 8.356295286898852
@@ -45,7 +45,7 @@ fdi_threshold_provenance:
   - 16
   - 17
   margin: 2.0
-  warmup_s: 0.5
+  warmup_s: 0.3
   duration_s: null
   aftc_params: {}
 fdi_threshold_noisy_provenance:
@@ -61,7 +61,7 @@ fdi_threshold_noisy_provenance:
   - 16
   - 17
   margin: 2.0
-  warmup_s: 0.5
+  warmup_s: 0.3
   duration_s: null
   aftc_params: {}
 env:

@@ -33,7 +33,7 @@ every study up to its budget (``exo-gym tune``'s resume), so it may be stopped a
 again at any time. When every study is complete it writes each controller's best set
 (the best trial over its samplers and seeds, the same choice for every controller) to
 ``--params-dir`` and recalibrates the FDI thresholds of each tuned AFTC set for its own
-gains (:func:`exo_gym.controllers.fdi.calibrate_scenario`, nominal and noise-only
+gains, on the residual from its detector's warm-up (``fdi_warmup_s``) on (:func:`exo_gym.controllers.fdi.calibrate_scenario`, nominal and noise-only
 cards), then the report (:mod:`exo_gym.tuning.fair_report`).
 
 The command is :mod:`exo_gym.tuning.tune_all`. Module level imports only the standard
@@ -397,7 +397,9 @@ def finalize(plan: FairPlan, params_dir: Path, command: str,
         does not walk a fault-free card to its end has no fault-free residual to
         calibrate on; the file then keeps the thresholds it had).
     """
+    from exo_gym.controllers.aftc import AFTCParams
     from exo_gym.controllers.fdi import calibrate_scenario
+    from exo_gym.controllers.params import read_param_file
     from exo_gym.tuning.report import write_tuned_params
 
     written: dict[str, Path] = {}
@@ -409,9 +411,12 @@ def finalize(plan: FairPlan, params_dir: Path, command: str,
         written[label] = path
         if parse_controller(label)[0] != "aftc":
             continue
+        # The residual is calibrated from the time the set's detector starts detecting.
+        warmup = float(read_param_file(path)[0].get("fdi_warmup_s",
+                                                   AFTCParams().fdi_warmup_s))
         for card, seeds in CALIBRATION.items():
             try:
-                calibrate_scenario(card, seeds, margin=2.0, warmup_s=0.5,
+                calibrate_scenario(card, seeds, margin=2.0, warmup_s=warmup,
                                    duration=plan.calibration_duration, store=True,
                                    env_id=plan.env_id, params_path=path, progress=progress)
             except ValueError as exc:
