@@ -75,8 +75,9 @@ def test_the_env_reports_the_vertical_reaction_that_carries_the_body_over_a_stri
 
 
 def test_the_instantaneous_margin_stays_in_the_metre_range_when_the_episode_walks() -> None:
-    """PFTC on the paper scenario, seed 0: walks its 10 s; one step of 0.08 % body weight
-    put the ungated ZMP 269 m outside the foot."""
+    """PFTC on the paper scenario, seed 0: walks its 10 s, and its instantaneous margin
+    stays in the metre range (ungated, one step of 0.08 % body weight once put the ZMP
+    269 m outside the foot)."""
     from exo_gym.benchmark.episode import make_policy, policy_env_kwargs
     from exo_gym.benchmark.spec import PolicySpec
 
@@ -86,4 +87,6 @@ def test_the_instantaneous_margin_stays_in_the_metre_range_when_the_episode_walk
     env.close()
     assert m["fell"] == 0.0
     assert -10_000.0 < m["zmp_margin_min_inst_mm"] <= m["zmp_margin_min_mm"]
-    assert 0.0 < m["unloaded_frac"] < 0.01
+    # The event-driven stance hands the load over in double support: at most a few steps
+    # carry less than the gate (the clock switch's instant handover left one per switch).
+    assert 0.0 <= m["unloaded_frac"] < 0.01
