@@ -33,8 +33,9 @@ every study up to its budget (``exo-gym tune``'s resume), so it may be stopped a
 again at any time. When every study is complete it writes each controller's best set
 (the best trial over its samplers and seeds, the same choice for every controller) to
 ``--params-dir`` and recalibrates the FDI thresholds of each tuned AFTC set for its own
-gains, on the residual from its detector's warm-up (``fdi_warmup_s``) on (:func:`exo_gym.controllers.fdi.calibrate_scenario`, nominal and noise-only
-cards), then the report (:mod:`exo_gym.tuning.fair_report`).
+gains, on the residual from its detector's warm-up (``fdi_warmup_s``) on
+(:func:`exo_gym.controllers.fdi.calibrate_scenario`, nominal and noise-only cards), then
+the report (:mod:`exo_gym.tuning.fair_report`).
 
 The command is :mod:`exo_gym.tuning.tune_all`. Module level imports only the standard
 library and :mod:`exo_gym.tuning.problem`, so ``exo-gym --help`` stays fast.
