@@ -467,7 +467,8 @@ def test_before_any_fault_an_oracle_is_its_law_under_torque_noise(oracle_name: s
     law_params = {k: v for k, v in params.items() if k != "oracle_model"}
     if oracle_name == "aftc_oracle":
         law_params["compensate"] = False
-    law = rollout(env, C.make(C.param_file_name(oracle_name), env, **law_params))
+    law = rollout(env, C.make(C.param_file_name(oracle_name), env, **law_params,
+                              params_path=False))
     before = oracle["t"] < onset
     np.testing.assert_array_equal(oracle["tau"][before], law["tau"][before])
     assert not np.array_equal(oracle["tau"], law["tau"])  # and after it they differ
@@ -622,7 +623,7 @@ class SwitchingFakeEnv(FakeEnv):
 def test_stance_switch_freezes_adaptation_and_blanks_detection() -> None:
     env = SwitchingFakeEnv(duration=0.6, plant_scale=1.2, torque_noise=0.1)
     k_switch = round(env.period / env.dt)
-    pftc = rollout(env, C.make("pftc", env, switch_freeze_s=0.05))
+    pftc = rollout(env, C.make("pftc", env, switch_freeze_s=0.05, params_path=False))
     a_hat = np.array([d["A_hat"] for d in pftc["diag"]])
     frozen = slice(k_switch, k_switch + 50)
     assert np.all(a_hat[frozen] == a_hat[k_switch - 1])
@@ -632,7 +633,7 @@ def test_stance_switch_freezes_adaptation_and_blanks_detection() -> None:
     first = {}
     for blank in (0.0, 0.05):
         aftc = rollout(env, C.make("aftc", env, switch_blank_s=blank, fdi_threshold=1e-3,
-                                   fdi_warmup_s=0.2, fdi_dwell_s=0.1))
+                                   fdi_warmup_s=0.2, fdi_dwell_s=0.1, params_path=False))
         res = np.array([d["fdi_residual"] for d in aftc["diag"]])
         if blank:
             np.testing.assert_array_equal(res[frozen],

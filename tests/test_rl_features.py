@@ -48,7 +48,10 @@ def _card(duration: float, bias: float = BIAS_NM, onset: float = ONSET_S) -> dic
 def test_estimate_converges_to_a_constant_actuator_bias() -> None:
     env = gym.make("ExoFault-v0", scenario=_card(0.5), friction=False, interaction=False)
     driver = controllers.make("pftc", env)  # no observer of its own: only the features
-    ff = FaultFeatures(env, resolve_params({"friction_id": False}))
+    # Thresholds stated here (half the bias), not the shipped set's calibrated ones: the
+    # test is of the features, whatever set the AFTC ships with.
+    ff = FaultFeatures(env, resolve_params({"friction_id": False,
+                                            "fdi_threshold": 0.5 * BIAS_NM}))
     obs, _ = env.reset(seed=0)
     driver.reset()
     ff.reset()
