@@ -8,7 +8,6 @@ a rerun never duplicates work, and the benchmark harness evaluates the agent.
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 from typing import Any
@@ -17,6 +16,8 @@ import gymnasium as gym
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import TINY_SUITE
+from conftest import train_module as _train_module
 
 import exo_gym  # noqa: F401  (registers ExoFault-v0)
 from exo_gym.faults import load_suite
@@ -38,17 +39,6 @@ pytest.importorskip("stable_baselines3")
 
 ROOT = Path(__file__).resolve().parents[1]
 LIMITS = np.array([60.0, 120.0, 100.0, 80.0, 120.0, 100.0, 80.0])
-TINY_SUITE = {"name": "tiny", "scenarios": ["tune_noise_only", "tune_loe"],
-              "seeds": [100000, 100001]}
-
-
-def _train_module() -> Any:
-    path = ROOT / "baselines" / "train.py"
-    spec = importlib.util.spec_from_file_location("baselines_train", path)
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 # --------------------------------------------------------------------------- torque maps
